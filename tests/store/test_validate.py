@@ -1,0 +1,67 @@
+"""``validate`` finds what is wrong and names it; a good dataset validates."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import zarr
+
+import uwlpd
+from uwlpd.errors import FormatVersionError, NotADatasetError
+from uwlpd.meta.dataset import DatasetInfo
+from uwlpd.store.validate import validate_dataset
+
+from ..conftest import make_robot, make_sim
+
+
+@pytest.fixture
+def good(tmp_path: Path, info: DatasetInfo) -> Path:
+    path = tmp_path / "v.zarr"
+    with uwlpd.create_dataset(path, info) as w:
+        w.add_trial(*make_robot("r0"))
+        w.add_trial(*make_robot("r1", seed=1))
+        w.add_trial(*make_sim("s0"))
+    return path
+
+
+def test_good_dataset_validates(good: Path) -> None:
+    report = validate_dataset(str(good))
+    assert report.ok and report.problems == [] and report.trials == 3
+
+
+def test_problems_are_listed_and_named(good: Path) -> None:
+    root = zarr.open_group(good, mode="r+")
+    del root["trials/r0/labels/valid"]
+    root["trials/r1"].attrs["calibration_id"] = "missing-cal"
+    root["trials/r1/depth"].attrs["units"] = "m"
+    report = validate_dataset(str(good))
+    assert not report.ok
+    text = "\n".join(report.problems)
+    assert "trial 'r0': required array 'labels/valid' is missing" in text
+    assert "trial 'r1': calibration_id 'missing-cal' is not in the dataset" in text
+    assert "trial 'r1': array 'depth' attribute units is 'm', expected 'mm'" in text
+    assert len(report.problems) == 3
+
+
+def test_bad_metadata_is_a_problem(good: Path) -> None:
+    zarr.open_group(good, mode="r+")["trials/s0"].attrs["variables"] = {"source": "teapot"}
+    report = validate_dataset(str(good))
+    assert any("s0" in p and "teapot" in p for p in report.problems)
+
+
+def test_leftover_partial_is_a_warning(good: Path) -> None:
+    zarr.open_group(good / "trials" / ".partial-r9-0123", mode="w", attributes={"complete": False})
+    report = validate_dataset(str(good))
+    assert report.ok and any(".partial-r9-0123" in w for w in report.warnings)
+
+
+def test_opening_errors_raise(good: Path, tmp_path: Path) -> None:
+    zarr.open_group(good, mode="r+").attrs["uwlpd_format"] = "3.0"
+    with pytest.raises(FormatVersionError):
+        validate_dataset(str(good))
+    foreign = tmp_path / "plain.zarr"
+    zarr.open_group(foreign, mode="w").create_array("x", shape=(2,), dtype=np.int8)
+    with pytest.raises(NotADatasetError):
+        validate_dataset(str(foreign))

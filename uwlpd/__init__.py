@@ -1,0 +1,20 @@
+"""uwlpd: reference toolkit and data format of the UW Liquid Pouring Dataset."""
+
+__version__ = "0.1.0"
+
+from uwlpd.errors import UwlpdError  # noqa: E402
+from uwlpd.meta import (  # noqa: E402
+    FORMAT_VERSION,
+    CalibrationMeta,
+    DatasetInfo,
+    RobotTrialMeta,
+    SimTrialMeta,
+    parse_trial_meta,
+)
+from uwlpd.store import Dataset, DatasetWriter, Trial, create_dataset, open_dataset  # noqa: E402
+
+__all__ = [
+    "FORMAT_VERSION", "CalibrationMeta", "Dataset", "DatasetInfo", "DatasetWriter", "RobotTrialMeta",
+    "SimTrialMeta", "Trial", "UwlpdError", "__version__", "create_dataset", "open_dataset",
+    "parse_trial_meta",
+]

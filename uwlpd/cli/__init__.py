@@ -1,0 +1,1 @@
+"""The ``uwlpd`` command line: thin click commands, one module per command group."""

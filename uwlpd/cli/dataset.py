@@ -1,0 +1,111 @@
+"""Dataset commands: ``info``, ``query``, ``validate``, ``convert``."""
+
+from __future__ import annotations
+
+import json
+
+import click
+from tqdm import tqdm
+
+from uwlpd.cli.common import UserError, handle_errors
+from uwlpd.store.convert import convert_dataset
+from uwlpd.store.dataset import Dataset, open_dataset
+from uwlpd.store.validate import validate_dataset
+
+TABLE_COLUMNS = ["trial_id", "domain", "source", "target", "fill", "trajectory", "motion", "collection"]
+
+
+def describe(ds: Dataset) -> str:
+    """The text ``uwlpd info`` prints: what the dataset is and its counts by variable."""
+    info = ds.info
+    lines = [
+        f"{info.name} {info.version}  ({ds.format}, format {'.'.join(map(str, ds.format_version))})",
+        f"  location:     {ds.url}",
+        f"  license:      {info.license}",
+        f"  trials:       {len(ds.trial_ids)}",
+        f"  calibrations: {len(ds.calibration_ids)}",
+    ]
+    if info.description:
+        lines.insert(1, f"  {info.description}")
+    for domain, counts in ds.counts().items():
+        total = sum(next(iter(counts.values())).values()) if counts else 0
+        lines.append(f"  {domain} trials by variable ({total}):")
+        width = max(len(name) for name in counts)
+        for name, values in counts.items():
+            shown = ", ".join(f"{value}: {count}" for value, count in values.items())
+            lines.append(f"    {name.ljust(width)}  {shown}")
+    return "\n".join(lines)
+
+
+@click.command("info")
+@click.argument("dataset")
+@handle_errors
+def info(dataset: str) -> None:
+    """Show what DATASET holds: its info and trial counts by variable."""
+    with open_dataset(dataset) as ds:
+        click.echo(describe(ds))
+
+
+@click.command("query")
+@click.argument("dataset")
+@click.argument("expression")
+@click.option("--format", "fmt", type=click.Choice(["table", "ids", "json"]), default="table",
+              show_default=True, help="Output: an aligned table, one id per line, or JSON rows.")
+@handle_errors
+def query(dataset: str, expression: str, fmt: str) -> None:
+    """Print the trials of DATASET that match EXPRESSION, e.g. 'source == "mug" and fill >= 60'."""
+    with open_dataset(dataset) as ds:
+        rows = ds.catalog.select(expression)
+    if fmt == "ids":
+        for row in rows:
+            click.echo(row["trial_id"])
+    elif fmt == "json":
+        click.echo(json.dumps(rows, indent=2))
+    else:
+        click.echo(_table(rows))
+        click.echo(f"({len(rows)} trial{'s' if len(rows) != 1 else ''})")
+
+
+def _table(rows: list[dict[str, object]]) -> str:
+    columns = [c for c in TABLE_COLUMNS if any(c in r for r in rows)] or ["trial_id"]
+    cells = [[("" if r.get(c) is None else str(r.get(c))) for c in columns] for r in rows]
+    widths = [max([len(c), *(len(row[i]) for row in cells)]) for i, c in enumerate(columns)]
+    lines = ["  ".join(c.ljust(w) for c, w in zip(columns, widths, strict=True))]
+    lines += ["  ".join(v.ljust(w) for v, w in zip(row, widths, strict=True)) for row in cells]
+    return "\n".join(line.rstrip() for line in lines)
+
+
+@click.command("validate")
+@click.argument("dataset")
+@handle_errors
+def validate(dataset: str) -> None:
+    """Check DATASET's layout, dtypes, shapes and attributes; exit 1 listing the problems."""
+    report = validate_dataset(dataset)
+    for warning in report.warnings:
+        click.echo(f"warning: {warning}", err=True)
+    if not report.ok:
+        for problem in report.problems:
+            click.echo(f"problem: {problem}", err=True)
+        raise UserError(f"{dataset} is not valid: {len(report.problems)} problem(s)")
+    click.echo(f"{dataset} is valid: {report.trials} trials, {report.calibrations} calibrations")
+
+
+@click.command("convert")
+@click.argument("source")
+@click.argument("destination")
+@click.option("--format", "fmt", type=click.Choice(["zarr", "hdf5"]), default=None,
+              help="Format of DESTINATION (default: from its suffix; .h5/.hdf5 = HDF5).")
+@handle_errors
+def convert(source: str, destination: str, fmt: str | None) -> None:
+    """Copy SOURCE into a new dataset DESTINATION in another format, losslessly."""
+    with open_dataset(source) as ds:
+        total = len(ds.trial_ids)
+    with tqdm(total=total, desc="convert", unit="trial", disable=None) as bar:
+        count = convert_dataset(source, destination, format=fmt, progress=lambda _tid: bar.update())
+    click.echo(f"converted {count} trials: {source} -> {destination}")
+
+
+def register(group: click.Group) -> None:
+    """Add the commands to the CLI."""
+    for command in (info, query, validate, convert):
+        group.add_command(command)

@@ -1,0 +1,42 @@
+"""Entry point of the ``uwlpd`` command: the root group and the command modules it loads."""
+
+from __future__ import annotations
+
+import importlib
+
+import click
+
+from uwlpd import __version__
+
+# Command modules, each exposing ``register(group)``. Kept as a plain list so adding a command
+# group is one line here and one module beside this file.
+COMMAND_MODULES = [
+    "uwlpd.cli.dataset",
+    "uwlpd.cli.demo",
+    "uwlpd.cli.schemas",
+]
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="uwlpd")
+def cli() -> None:
+    """uwlpd: the UW Liquid Pouring Dataset toolkit (RGB-D + thermal)."""
+
+
+def _load_commands() -> None:
+    for name in COMMAND_MODULES:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name == name:
+                continue
+            raise
+        module.register(cli)
+
+
+_load_commands()
+
+
+def main() -> None:
+    """Run the CLI."""
+    cli()

@@ -1,0 +1,26 @@
+"""Metadata models (pydantic v2), the format version and JSON Schema export."""
+
+from uwlpd.meta.base import ID_PATTERN, StrictModel, check_id, validate_model
+from uwlpd.meta.calibration import BoardSpec, CalibrationMeta
+from uwlpd.meta.dataset import DatasetInfo
+from uwlpd.meta.trial import (
+    CameraModel,
+    InputDigest,
+    Provenance,
+    Quality,
+    RobotTrialMeta,
+    RobotVariables,
+    SimTrialMeta,
+    SimVariables,
+    TrialMeta,
+    parse_trial_meta,
+    variable_names,
+)
+from uwlpd.meta.version import FORMAT_VERSION, check_format_version
+
+__all__ = [
+    "FORMAT_VERSION", "ID_PATTERN", "BoardSpec", "CalibrationMeta", "CameraModel", "DatasetInfo",
+    "InputDigest", "Provenance", "Quality", "RobotTrialMeta", "RobotVariables", "SimTrialMeta",
+    "SimVariables", "StrictModel", "TrialMeta", "check_format_version", "check_id",
+    "parse_trial_meta", "validate_model", "variable_names",
+]

@@ -1,0 +1,10 @@
+"""Format v1 storage: layout, Zarr and HDF5 backends, writer, reader, catalog and queries."""
+
+from uwlpd.store.catalog import Catalog, flatten_meta
+from uwlpd.store.dataset import Calibration, Dataset, LazyArray, Trial, create_dataset, open_dataset
+from uwlpd.store.writer import DatasetWriter
+
+__all__ = [
+    "Calibration", "Catalog", "Dataset", "DatasetWriter", "LazyArray", "Trial", "create_dataset",
+    "flatten_meta", "open_dataset",
+]

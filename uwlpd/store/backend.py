@@ -1,0 +1,173 @@
+"""The interface every storage backend implements, and how a backend is chosen.
+
+A backend maps the logical tree of :mod:`uwlpd.store.layout` onto one storage technology.
+It knows groups, arrays and JSON attributes; it knows nothing of TrialMeta or the catalog.
+Writes of a group go through a :class:`GroupWriter` that makes the group visible only on
+:meth:`GroupWriter.commit`.
+"""
+
+from __future__ import annotations
+
+import abc
+import os
+from collections.abc import Iterator
+from typing import Any, ClassVar, Protocol
+
+import numpy as np
+
+from uwlpd.errors import DatasetNotFoundError, UnsupportedBackendError
+from uwlpd.store.layout import ArraySpec
+
+JSONDict = dict[str, Any]
+
+
+class ArrayHandle(Protocol):
+    """A stored array: metadata in memory, data read on indexing."""
+
+    @property
+    def shape(self) -> tuple[int, ...]: ...
+
+    @property
+    def dtype(self) -> np.dtype[Any]: ...
+
+    @property
+    def attrs(self) -> JSONDict: ...
+
+    def __getitem__(self, key: Any) -> np.ndarray: ...
+
+
+class GroupWriter(abc.ABC):
+    """Builds one group (a trial or calibration) that becomes visible only on commit."""
+
+    @abc.abstractmethod
+    def create_array(
+        self, spec: ArraySpec, shape: tuple[int, ...], attrs: JSONDict
+    ) -> Any:
+        """Create an array of ``spec`` and ``shape``; the result supports ``a[i:j] = block``."""
+
+    @abc.abstractmethod
+    def commit(self, attrs: JSONDict) -> None:
+        """Write the group's attributes (``complete`` last) and make the group visible."""
+
+    @abc.abstractmethod
+    def abort(self) -> None:
+        """Remove everything written so far; the dataset is as it was."""
+
+
+class Backend(abc.ABC):
+    """One storage technology holding a dataset."""
+
+    name: ClassVar[str]
+    url: str
+    read_only: bool
+
+    @classmethod
+    @abc.abstractmethod
+    def exists(cls, url: str) -> bool:
+        """Whether something (a dataset or not) exists at ``url``."""
+
+    @classmethod
+    @abc.abstractmethod
+    def create(cls, url: str, root_attrs: JSONDict, overwrite: bool = False) -> Backend:
+        """Create a new, empty dataset with ``root_attrs`` and open it for writing."""
+
+    @classmethod
+    @abc.abstractmethod
+    def open(cls, url: str, read_only: bool = True) -> Backend:
+        """Open an existing store (raises :class:`DatasetNotFoundError` if absent)."""
+
+    @abc.abstractmethod
+    def root_attrs(self) -> JSONDict:
+        """The root group's attributes."""
+
+    @abc.abstractmethod
+    def set_root_attrs(self, attrs: JSONDict) -> None:
+        """Replace the root group's attributes."""
+
+    @abc.abstractmethod
+    def children(self, group: str) -> list[str]:
+        """Names of the groups directly under ``group`` (hidden partial writes included)."""
+
+    @abc.abstractmethod
+    def group_attrs(self, path: str) -> JSONDict | None:
+        """Attributes of the group at ``path``, ``None`` if there is no such group."""
+
+    @abc.abstractmethod
+    def set_group_attrs(self, path: str, attrs: JSONDict) -> None:
+        """Create the group at ``path`` if needed and replace its attributes."""
+
+    @abc.abstractmethod
+    def arrays(self, path: str) -> dict[str, ArrayHandle]:
+        """Every array below the group at ``path``, by path relative to it (``labels/liquid``)."""
+
+    @abc.abstractmethod
+    def begin_group(self, parent: str, name: str, overwrite: bool) -> GroupWriter:
+        """Start writing group ``parent/name``; ``overwrite`` replaces one that exists."""
+
+    @abc.abstractmethod
+    def delete_group(self, path: str) -> None:
+        """Delete the group at ``path`` and everything in it (no error if absent)."""
+
+    def commit(self) -> None:  # noqa: B027 - optional hook
+        """Make every committed group durable (HDF5 renames its file into place here)."""
+
+    def abort(self) -> None:  # noqa: B027 - optional hook
+        """Drop uncommitted work (HDF5 removes its temporary file)."""
+
+    def close(self) -> None:  # noqa: B027 - optional hook
+        """Release files and handles."""
+
+    def iter_arrays(self, path: str) -> Iterator[tuple[str, ArrayHandle]]:
+        """``(name, array)`` pairs below ``path``, sorted by name."""
+        yield from sorted(self.arrays(path).items())
+
+
+HDF5_SUFFIXES = (".h5", ".hdf5", ".hdf")
+
+
+def is_remote(url: str) -> bool:
+    """Whether ``url`` names a non-local fsspec location."""
+    return "://" in url and not url.startswith("file://")
+
+
+def local_path(url: str) -> str:
+    """The file system path of a local ``url`` (plain path or ``file://``)."""
+    return url[len("file://"):] if url.startswith("file://") else url
+
+
+def _looks_hdf5(path: str) -> bool:
+    try:
+        with open(path, "rb") as fh:
+            return fh.read(8) == b"\x89HDF\r\n\x1a\n"
+    except OSError:
+        return False
+
+
+def detect_format(url: str, *, for_create: bool = False) -> str:
+    """The backend name for ``url``: ``"hdf5"`` by suffix or content, else ``"zarr"``."""
+    url = os.fspath(url)
+    if url.lower().endswith(HDF5_SUFFIXES):
+        return "hdf5"
+    if not is_remote(url) and not for_create:
+        path = local_path(url)
+        if os.path.isfile(path):
+            if _looks_hdf5(path):
+                return "hdf5"
+            raise UnsupportedBackendError(f"{path} is a file but not an HDF5 file; not a dataset")
+        if not os.path.exists(path):
+            raise DatasetNotFoundError(f"no dataset at {path}")
+    return "zarr"
+
+
+def backend_class(name: str) -> type[Backend]:
+    """The backend class registered under ``name`` (``"zarr"`` or ``"hdf5"``)."""
+    from uwlpd.store.hdf5_backend import Hdf5Backend
+    from uwlpd.store.zarr_backend import ZarrBackend
+
+    backends: dict[str, type[Backend]] = {"zarr": ZarrBackend, "hdf5": Hdf5Backend}
+    try:
+        return backends[name]
+    except KeyError:
+        raise UnsupportedBackendError(
+            f"unknown dataset format {name!r}; choose one of: {', '.join(sorted(backends))}"
+        ) from None

@@ -1,0 +1,439 @@
+"""Reading datasets: ``open_dataset`` and the lazy :class:`Dataset` / :class:`Trial` views."""
+
+from __future__ import annotations
+
+import os
+from collections import Counter
+from collections.abc import Iterator, Mapping
+from functools import cached_property
+from types import TracebackType
+from typing import Any
+
+import numpy as np
+
+from uwlpd.errors import (
+    CalibrationNotFoundError,
+    LayoutError,
+    MetadataError,
+    ReadOnlyError,
+    TrialNotFoundError,
+)
+from uwlpd.meta.base import drop_unknown, validate_model
+from uwlpd.meta.calibration import CalibrationMeta
+from uwlpd.meta.dataset import DatasetInfo
+from uwlpd.meta.trial import RobotTrialMeta, SimTrialMeta, parse_trial_meta
+from uwlpd.meta.version import is_newer_minor
+from uwlpd.store import layout
+from uwlpd.store.backend import ArrayHandle, Backend
+from uwlpd.store.catalog import Catalog, flatten_meta
+from uwlpd.store.checks import array_problems
+from uwlpd.store.opening import format_version, open_backend, read_info
+from uwlpd.store.writer import DatasetWriter
+
+AnyMeta = RobotTrialMeta | SimTrialMeta
+
+
+class LazyArray:
+    """A stored array; indexing reads only what is asked for (``trial.color[10:20]``).
+
+    Attributes:
+        name: array path within its trial, e.g. ``"labels/liquid"``.
+        owner: the trial or calibration id, for messages.
+    """
+
+    def __init__(self, handle: ArrayHandle, name: str, owner: str) -> None:
+        self._handle = handle
+        self.name = name
+        self.owner = owner
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return self._handle.shape
+
+    @property
+    def dtype(self) -> np.dtype[Any]:
+        return self._handle.dtype
+
+    @property
+    def ndim(self) -> int:
+        return len(self.shape)
+
+    @cached_property
+    def attrs(self) -> dict[str, Any]:
+        """The array's attributes (``units``, ``scale_factor``, ...)."""
+        return self._handle.attrs
+
+    @property
+    def handle(self) -> ArrayHandle:
+        """The backend's array."""
+        return self._handle
+
+    def __len__(self) -> int:
+        return self.shape[0]
+
+    def __getitem__(self, key: Any) -> np.ndarray:
+        return self._handle[key]
+
+    def __array__(self, dtype: Any = None, copy: Any = None) -> np.ndarray:
+        data = self._handle[...]
+        return data.astype(dtype) if dtype is not None else data
+
+    def __repr__(self) -> str:
+        return f"<LazyArray {self.owner}/{self.name} shape={self.shape} dtype={self.dtype}>"
+
+
+class _Namespace(Mapping[str, LazyArray]):
+    """``trial.labels.liquid`` and ``trial.labels["liquid"]``."""
+
+    def __init__(self, arrays: dict[str, LazyArray]) -> None:
+        self._arrays = arrays
+
+    def __getitem__(self, key: str) -> LazyArray:
+        return self._arrays[key]
+
+    def __getattr__(self, key: str) -> LazyArray:
+        try:
+            return self._arrays[key]
+        except KeyError:
+            raise AttributeError(key) from None
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._arrays)
+
+    def __len__(self) -> int:
+        return len(self._arrays)
+
+
+class Trial:
+    """One complete trial: metadata and lazy arrays.
+
+    Raises:
+        LayoutError: on construction, if an array is missing or has the wrong dtype or shape.
+    """
+
+    def __init__(self, trial_id: str, attrs: dict[str, Any], handles: dict[str, ArrayHandle],
+                 meta: AnyMeta) -> None:
+        self.id = trial_id
+        self.attrs = attrs
+        self.meta = meta
+        problems = array_problems(trial_id, meta.domain, handles)
+        if problems:
+            raise LayoutError("\n".join(problems))
+        self.arrays: dict[str, LazyArray] = {
+            name: LazyArray(h, name, trial_id) for name, h in sorted(handles.items())
+        }
+        self.labels = _Namespace({
+            name.split("/", 1)[1]: a for name, a in self.arrays.items() if name.startswith("labels/")
+        })
+
+    def __getitem__(self, name: str) -> LazyArray:
+        try:
+            return self.arrays[name]
+        except KeyError:
+            raise LayoutError(
+                f"trial {self.id!r} has no array {name!r}; it has: {', '.join(self.arrays)}"
+            ) from None
+
+    def __len__(self) -> int:
+        return len(self.arrays["color"])
+
+    @property
+    def domain(self) -> str:
+        return self.meta.domain
+
+    @property
+    def time_ns(self) -> LazyArray:
+        return self["time_ns"]
+
+    @property
+    def color(self) -> LazyArray:
+        return self["color"]
+
+    @property
+    def depth(self) -> LazyArray:
+        return self["depth"]
+
+    @property
+    def thermal(self) -> LazyArray:
+        return self["thermal"]
+
+    def thermal_c(self, frames: Any = slice(None)) -> np.ndarray:
+        """Thermal frames in degrees Celsius (float32), using the array's radiometry attrs."""
+        array = self.thermal
+        scale = float(array.attrs.get("scale_factor", layout.THERMAL_SCALE_FACTOR))
+        offset = float(array.attrs.get("add_offset", layout.THERMAL_ADD_OFFSET))
+        return (array[frames].astype(np.float32) * np.float32(scale) + np.float32(offset)).astype(np.float32)
+
+    def __repr__(self) -> str:
+        return f"<Trial {self.id} {self.domain} frames={len(self)}>"
+
+
+class Calibration:
+    """A stored calibration: metadata and its corner sets."""
+
+    def __init__(self, meta: CalibrationMeta, arrays: dict[str, ArrayHandle]) -> None:
+        self.meta = meta
+        self.id = meta.calibration_id
+        missing = [n for n in layout.CALIBRATION_ARRAYS if n not in arrays]
+        if missing:
+            raise LayoutError(f"calibration {self.id!r}: array(s) missing: {', '.join(missing)}")
+        self.points_color = np.asarray(arrays["points_color"][...])
+        self.points_thermal = np.asarray(arrays["points_thermal"][...])
+
+    @property
+    def affine(self) -> np.ndarray:
+        """The 2x3 thermal->color affine, float64."""
+        return np.asarray(self.meta.affine, dtype=np.float64)
+
+
+class _TrialsView(Mapping[str, Trial]):
+    def __init__(self, dataset: Dataset) -> None:
+        self._ds = dataset
+
+    def __getitem__(self, trial_id: str) -> Trial:
+        return self._ds.trial(trial_id)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._ds.trial_ids)
+
+    def __len__(self) -> int:
+        return len(self._ds.trial_ids)
+
+    def __contains__(self, trial_id: object) -> bool:
+        return trial_id in self._ds.trial_id_set
+
+
+class _CalibrationsView(Mapping[str, Calibration]):
+    def __init__(self, dataset: Dataset) -> None:
+        self._ds = dataset
+
+    def __getitem__(self, calibration_id: str) -> Calibration:
+        return self._ds.calibration(calibration_id)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._ds.calibration_ids)
+
+    def __len__(self) -> int:
+        return len(self._ds.calibration_ids)
+
+
+class Dataset:
+    """An opened dataset. Use :func:`open_dataset`.
+
+    Attributes:
+        url: where it is. format: ``"zarr"`` or ``"hdf5"``. info: its DatasetInfo.
+        format_version: ``(major, minor)`` of the stored format.
+    """
+
+    def __init__(self, backend: Backend, mode: str) -> None:
+        self.backend = backend
+        self.url = backend.url
+        self.format = backend.name
+        self.mode = mode
+        self.info: DatasetInfo = read_info(backend)
+        self.format_version = format_version(backend)
+        self._writer = DatasetWriter(backend, self.info) if mode != "r" else None
+
+    # -- context ----------------------------------------------------------------------
+
+    def __enter__(self) -> Dataset:
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        if self._writer is not None and exc_type is not None:
+            self._writer.abort()
+        else:
+            self.close()
+
+    def close(self) -> None:
+        """Commit what was added (mode ``"a"``) and release the store."""
+        if self._writer is not None:
+            self._writer.close()
+            self._writer = None
+        else:
+            self.backend.close()
+
+    # -- trials -----------------------------------------------------------------------
+
+    @cached_property
+    def trial_ids(self) -> list[str]:
+        """Ids of the complete trials, sorted."""
+        names = [n for n in self.backend.children(layout.TRIALS) if not layout.is_hidden(n)]
+        if self.backend.name == "zarr" and "://" not in self.url:
+            return names  # local Zarr: only complete trials are renamed into view
+        return [n for n in names if self._raw_attrs(n).get(layout.COMPLETE_ATTR) is True]
+
+    @cached_property
+    def trial_id_set(self) -> frozenset[str]:
+        return frozenset(self.trial_ids)
+
+    @property
+    def trials(self) -> Mapping[str, Trial]:
+        """Trial id -> :class:`Trial` (opened on access)."""
+        return _TrialsView(self)
+
+    def _raw_attrs(self, trial_id: str) -> dict[str, Any]:
+        return self.backend.group_attrs(layout.trial_path(trial_id)) or {}
+
+    def trial_meta(self, trial_id: str) -> AnyMeta:
+        """The TrialMeta of one trial."""
+        attrs = self._trial_attrs(trial_id)
+        return self._parse_meta(trial_id, attrs)
+
+    def _trial_attrs(self, trial_id: str) -> dict[str, Any]:
+        if trial_id not in self.trial_id_set:
+            raise TrialNotFoundError(f"no trial {trial_id!r} in {self.url}")
+        return self._raw_attrs(trial_id)
+
+    def _parse_meta(self, trial_id: str, attrs: dict[str, Any]) -> AnyMeta:
+        data = {k: v for k, v in attrs.items() if k != layout.COMPLETE_ATTR}
+        if is_newer_minor(self.format_version):
+            model = SimTrialMeta if data.get("domain") == "sim" else RobotTrialMeta
+            data = drop_unknown(model, data)
+        meta = parse_trial_meta(data, self.info.vocabulary)
+        if meta.trial_id != trial_id:
+            raise MetadataError(f"trial {trial_id!r}: its attrs say trial_id {meta.trial_id!r}")
+        return meta
+
+    def trial(self, trial_id: str) -> Trial:
+        """Open one trial (its metadata and array headers; no frames are read)."""
+        attrs = self._trial_attrs(trial_id)
+        meta = self._parse_meta(trial_id, attrs)
+        return Trial(trial_id, attrs, self.backend.arrays(layout.trial_path(trial_id)), meta)
+
+    # -- calibrations -----------------------------------------------------------------
+
+    @cached_property
+    def calibration_ids(self) -> list[str]:
+        """Ids of the calibrations, sorted."""
+        return [n for n in self.backend.children(layout.CALIBRATIONS) if not layout.is_hidden(n)]
+
+    @property
+    def calibrations(self) -> Mapping[str, Calibration]:
+        """Calibration id -> :class:`Calibration`."""
+        return _CalibrationsView(self)
+
+    def calibration(self, calibration_id: str) -> Calibration:
+        """One calibration."""
+        if calibration_id not in self.calibration_ids:
+            raise CalibrationNotFoundError(f"no calibration {calibration_id!r} in {self.url}")
+        path = layout.calibration_path(calibration_id)
+        attrs = {k: v for k, v in (self.backend.group_attrs(path) or {}).items() if k != layout.COMPLETE_ATTR}
+        meta = validate_model(CalibrationMeta, attrs, f"CalibrationMeta of {calibration_id!r}")
+        return Calibration(meta, self.backend.arrays(path))
+
+    # -- catalog and queries ------------------------------------------------------------
+
+    @cached_property
+    def catalog(self) -> Catalog:
+        """The trial catalog; rebuilt from trial attrs when missing or stale."""
+        rows = self._stored_rows()
+        if rows is None:
+            return self.rebuild_catalog()
+        by_id = {r["trial_id"]: r for r in rows}
+        return Catalog(by_id[t] for t in self.trial_ids)
+
+    def _stored_rows(self) -> list[dict[str, Any]] | None:
+        """The stored catalog rows if they list exactly the complete trials, else ``None``."""
+        attrs = self.backend.group_attrs(layout.CATALOG) or {}
+        rows = attrs.get(layout.CATALOG_ROWS_ATTR)
+        if not isinstance(rows, list) or not all(isinstance(r, dict) for r in rows):
+            return None
+        return rows if sorted(str(r.get("trial_id")) for r in rows) == self.trial_ids else None
+
+    def catalog_is_current(self) -> bool:
+        """Whether the stored catalog lists exactly the complete trials."""
+        return self._stored_rows() is not None
+
+    def rebuild_catalog(self) -> Catalog:
+        """Build the catalog from every trial's attrs; stored back when writable."""
+        rows = [flatten_meta(self.trial_meta(t)) for t in self.trial_ids]
+        if self.mode != "r":
+            self.backend.set_group_attrs(layout.CATALOG, {layout.CATALOG_ROWS_ATTR: rows})
+        catalog = Catalog(rows)
+        self.__dict__["catalog"] = catalog
+        return catalog
+
+    def query(self, expression: str) -> list[str]:
+        """Ids of the trials matching ``expression`` (DESIGN.md query language)."""
+        return self.catalog.query(expression)
+
+    def counts(self) -> dict[str, dict[str, dict[str, int]]]:
+        """Per domain, per experimental variable, how many trials have each value."""
+        from uwlpd.meta.trial import variable_names
+
+        out: dict[str, dict[str, dict[str, int]]] = {}
+        domains = self.catalog.column("domain") if "domain" in self.catalog.fields else []
+        for domain in ("robot", "sim"):
+            rows = [r for r, d in zip(self.catalog.rows, domains, strict=True) if d == domain]
+            if not rows:
+                continue
+            per_variable: dict[str, dict[str, int]] = {}
+            for name in variable_names(domain):
+                counter = Counter(r[name] for r in rows if r.get(name) is not None)
+                if counter:
+                    per_variable[name] = {
+                        str(k): c for k, c in sorted(counter.items(), key=lambda kv: (str(type(kv[0])), kv[0]))
+                    }
+            out[domain] = per_variable
+        return out
+
+    # -- writing (mode "a") -------------------------------------------------------------
+
+    @property
+    def writer(self) -> DatasetWriter:
+        """The writer of a dataset opened with mode ``"a"``."""
+        if self._writer is None:
+            raise ReadOnlyError(f"{self.url} is open read-only; open it with mode='a' to write")
+        return self._writer
+
+    def add_trial(self, meta: Any, arrays: Mapping[str, Any], **kwargs: Any) -> AnyMeta:
+        """Add a trial (mode ``"a"``); see :meth:`DatasetWriter.add_trial`."""
+        result = self.writer.add_trial(meta, arrays, **kwargs)
+        self._forget_listing()
+        return result
+
+    def add_calibration(self, meta: Any, points_color: Any, points_thermal: Any, **kwargs: Any) -> CalibrationMeta:
+        """Add a calibration (mode ``"a"``); see :meth:`DatasetWriter.add_calibration`."""
+        result = self.writer.add_calibration(meta, points_color, points_thermal, **kwargs)
+        self._forget_listing()
+        return result
+
+    def _forget_listing(self) -> None:
+        for name in ("trial_ids", "trial_id_set", "calibration_ids", "catalog"):
+            self.__dict__.pop(name, None)
+
+    def __repr__(self) -> str:
+        return f"<Dataset {self.url} {self.format} trials={len(self.trial_ids)}>"
+
+
+def open_dataset(url: str | os.PathLike[str], mode: str = "r", *, format: str | None = None) -> Dataset:
+    """Open a dataset (Zarr directory, fsspec URL or HDF5 file).
+
+    Args:
+        url: path or URL.
+        mode: ``"r"`` read-only (default) or ``"a"`` to add trials.
+        format: ``"zarr"`` or ``"hdf5"``; detected from suffix and content when omitted.
+
+    Raises:
+        DatasetNotFoundError, NotADatasetError, FormatVersionError, MetadataError.
+    """
+    if mode not in ("r", "a"):
+        raise ValueError(f"mode must be 'r' or 'a', not {mode!r}")
+    backend = open_backend(os.fspath(url), read_only=(mode == "r"), format=format)
+    try:
+        return Dataset(backend, mode)
+    except BaseException:
+        backend.abort() if mode != "r" else None
+        backend.close()
+        raise
+
+
+def create_dataset(
+    url: str | os.PathLike[str], info: DatasetInfo | Mapping[str, Any], *,
+    format: str | None = None, overwrite: bool = False,
+) -> DatasetWriter:
+    """Create a new dataset and return its writer (use it as a context manager)."""
+    return DatasetWriter.create(url, info, format=format, overwrite=overwrite)

@@ -1,0 +1,241 @@
+"""HDF5 backend: the whole dataset in one file.
+
+A writing session works on a temporary copy (``<file>.partial-<hex>``) that replaces the file
+only on :meth:`Hdf5Backend.commit`; an aborted or crashed session leaves the original file
+untouched. Attributes hold the same JSON values as in Zarr: strings, numbers and booleans are
+stored natively, lists and mappings as JSON text, and the names of the JSON-encoded attributes
+are listed in the ``uwlpd_json_attrs`` attribute of the same object.
+
+Compression uses only filters built into every HDF5 library (shuffle + deflate), so plain
+``h5py`` (or any HDF5 tool) reads the file without uwlpd or plugins.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import uuid
+from typing import Any
+
+import h5py
+import numpy as np
+
+from uwlpd.errors import DatasetExistsError, DatasetNotFoundError, NotADatasetError, ReadOnlyError
+from uwlpd.store.backend import ArrayHandle, Backend, GroupWriter, JSONDict, local_path
+from uwlpd.store.layout import COMPLETE_ATTR, PARTIAL_PREFIX, ArraySpec, Codec
+
+JSON_ATTRS = "uwlpd_json_attrs"
+LIBVER = ("v108", "latest")
+"""Lowest HDF5 file format that stores attributes larger than 64 KiB (the catalog)."""
+
+
+def encode_attrs(obj: h5py.HLObject, attrs: JSONDict) -> None:
+    """Replace the attributes of ``obj`` with ``attrs`` (see the module docstring)."""
+    obj.attrs.clear()
+    encoded: list[str] = []
+    for key, value in attrs.items():
+        if isinstance(value, (dict, list)) or value is None:
+            obj.attrs[key] = json.dumps(value)
+            encoded.append(key)
+        else:
+            obj.attrs[key] = value
+    if encoded:
+        obj.attrs[JSON_ATTRS] = json.dumps(encoded)
+
+
+def decode_attrs(obj: h5py.HLObject) -> JSONDict:
+    """The attributes of ``obj`` as the JSON values they were written from."""
+    raw = dict(obj.attrs)
+    encoded = set(json.loads(raw.pop(JSON_ATTRS))) if JSON_ATTRS in raw else set()
+    out: JSONDict = {}
+    for key, value in raw.items():
+        if key in encoded:
+            out[key] = json.loads(value)
+        elif isinstance(value, bytes):
+            out[key] = value.decode()
+        elif isinstance(value, np.generic):
+            out[key] = value.item()
+        else:
+            out[key] = value
+    return out
+
+
+def hdf5_filters(codec: Codec, dtype: np.dtype[Any]) -> dict[str, Any]:
+    """``create_dataset`` keyword arguments for a layout :class:`Codec` (built-in filters only)."""
+    if codec.cname == "none":
+        return {}
+    shuffle = codec.shuffle != "noshuffle" and dtype.itemsize > 1
+    return {"compression": "gzip", "compression_opts": 1, "shuffle": shuffle}
+
+
+class Hdf5Array:
+    """An :class:`ArrayHandle` over an h5py dataset."""
+
+    def __init__(self, dataset: h5py.Dataset) -> None:
+        self._dataset = dataset
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return tuple(self._dataset.shape)
+
+    @property
+    def dtype(self) -> np.dtype[Any]:
+        return np.dtype(self._dataset.dtype)
+
+    @property
+    def attrs(self) -> JSONDict:
+        return decode_attrs(self._dataset)
+
+    def __getitem__(self, key: Any) -> np.ndarray:
+        return np.asarray(self._dataset[key])
+
+
+class Hdf5GroupWriter(GroupWriter):
+    """Writes one group inside the session's temporary file."""
+
+    def __init__(self, file: h5py.File, parent: str, name: str, overwrite: bool) -> None:
+        self._file = file
+        self._final = f"{parent}/{name}"
+        self._overwrite = overwrite
+        self._path = f"{parent}/{PARTIAL_PREFIX}{name}-{uuid.uuid4().hex[:12]}"
+        self._group = file.require_group(self._path)
+
+    def create_array(self, spec: ArraySpec, shape: tuple[int, ...], attrs: JSONDict) -> Any:
+        dataset = self._group.create_dataset(
+            spec.name, shape=shape, dtype=spec.dtype, chunks=spec.chunk_shape(shape),
+            fillvalue=0, **hdf5_filters(spec.codec, spec.dtype),
+        )
+        encode_attrs(dataset, attrs)
+        return dataset
+
+    def commit(self, attrs: JSONDict) -> None:
+        encode_attrs(self._group, {**attrs, COMPLETE_ATTR: True})
+        if self._final in self._file:
+            del self._file[self._final]
+        self._file.move(self._path, self._final)
+
+    def abort(self) -> None:
+        if self._path in self._file:
+            del self._file[self._path]
+
+
+class Hdf5Backend(Backend):
+    """Format v1 in one HDF5 file."""
+
+    name = "hdf5"
+
+    def __init__(self, url: str, file: h5py.File, read_only: bool, temp_path: str | None) -> None:
+        self.url = url
+        self.read_only = read_only
+        self._file = file
+        self._temp_path = temp_path
+
+    @property
+    def path(self) -> str:
+        """The dataset file."""
+        return local_path(self.url)
+
+    @classmethod
+    def exists(cls, url: str) -> bool:
+        return os.path.exists(local_path(url))
+
+    @classmethod
+    def create(cls, url: str, root_attrs: JSONDict, overwrite: bool = False) -> Hdf5Backend:
+        path = local_path(url)
+        if os.path.exists(path) and not overwrite:
+            raise DatasetExistsError(f"{path} already exists; pass overwrite to replace it")
+        temp = _temp_name(path)
+        file = h5py.File(temp, "w", libver=LIBVER)
+        encode_attrs(file, root_attrs)
+        return cls(url, file, read_only=False, temp_path=temp)
+
+    @classmethod
+    def open(cls, url: str, read_only: bool = True) -> Hdf5Backend:
+        path = local_path(url)
+        if not os.path.exists(path):
+            raise DatasetNotFoundError(f"no dataset at {path}")
+        try:
+            if read_only:
+                return cls(url, h5py.File(path, "r"), read_only=True, temp_path=None)
+            temp = _temp_name(path)
+            shutil.copyfile(path, temp)
+            return cls(url, h5py.File(temp, "r+", libver=LIBVER), read_only=False, temp_path=temp)
+        except OSError as exc:
+            raise NotADatasetError(f"{path} is not a readable HDF5 file ({exc})") from None
+
+    def _check_writable(self) -> None:
+        if self.read_only:
+            raise ReadOnlyError(f"{self.url} is open read-only; open it with mode='a' to write")
+
+    def root_attrs(self) -> JSONDict:
+        return decode_attrs(self._file)
+
+    def set_root_attrs(self, attrs: JSONDict) -> None:
+        self._check_writable()
+        encode_attrs(self._file, attrs)
+
+    def children(self, group: str) -> list[str]:
+        node = self._file.get(group)
+        if not isinstance(node, h5py.Group):
+            return []
+        return sorted(k for k, v in node.items() if isinstance(v, h5py.Group))
+
+    def group_attrs(self, path: str) -> JSONDict | None:
+        node = self._file.get(path)
+        return decode_attrs(node) if isinstance(node, h5py.Group) else None
+
+    def set_group_attrs(self, path: str, attrs: JSONDict) -> None:
+        self._check_writable()
+        encode_attrs(self._file.require_group(path), attrs)
+
+    def arrays(self, path: str) -> dict[str, ArrayHandle]:
+        node = self._file.get(path)
+        if not isinstance(node, h5py.Group):
+            return {}
+        found: dict[str, ArrayHandle] = {}
+
+        def visit(name: str, obj: Any) -> None:
+            if isinstance(obj, h5py.Dataset):
+                found[name] = Hdf5Array(obj)
+
+        node.visititems(visit)
+        return found
+
+    def begin_group(self, parent: str, name: str, overwrite: bool) -> GroupWriter:
+        self._check_writable()
+        return Hdf5GroupWriter(self._file, parent, name, overwrite)
+
+    def delete_group(self, path: str) -> None:
+        self._check_writable()
+        if path in self._file:
+            del self._file[path]
+
+    def commit(self) -> None:
+        if self._temp_path is None:
+            return
+        self._file.close()
+        os.replace(self._temp_path, self.path)
+        self._temp_path = None
+        self.read_only = True
+        self._file = h5py.File(self.path, "r")
+
+    def abort(self) -> None:
+        if self._temp_path is None:
+            return
+        self._file.close()
+        if os.path.exists(self._temp_path):
+            os.remove(self._temp_path)
+        self._temp_path = None
+        self.read_only = True
+
+    def close(self) -> None:
+        if self._temp_path is not None:
+            self.abort()
+        if self._file.id.valid:
+            self._file.close()
+
+
+def _temp_name(path: str) -> str:
+    directory, base = os.path.split(os.path.abspath(path))
+    return os.path.join(directory, f".{base}{PARTIAL_PREFIX}{uuid.uuid4().hex[:12]}")

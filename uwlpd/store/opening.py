@@ -1,0 +1,50 @@
+"""Opening a store as a dataset: backend by format, format version checked on every open."""
+
+from __future__ import annotations
+
+from uwlpd.errors import MetadataError, NotADatasetError
+from uwlpd.meta.base import drop_unknown, validate_model
+from uwlpd.meta.dataset import DatasetInfo
+from uwlpd.meta.version import check_format_version, is_newer_minor, parse_format_version
+from uwlpd.store import layout
+from uwlpd.store.backend import Backend, backend_class, detect_format
+
+
+def open_backend(url: str, *, read_only: bool = True, format: str | None = None) -> Backend:
+    """Open the store at ``url`` and check that it is a dataset this uwlpd can read.
+
+    Raises:
+        DatasetNotFoundError: nothing at ``url``.
+        NotADatasetError: a store without the ``uwlpd_format`` attribute.
+        FormatVersionError: a format major this uwlpd does not read.
+    """
+    backend = backend_class(format or detect_format(url)).open(url, read_only=read_only)
+    try:
+        attrs = backend.root_attrs()
+        if layout.FORMAT_ATTR not in attrs:
+            raise NotADatasetError(
+                f"{url} is a {backend.name} store but not a uwlpd dataset: its root has no "
+                f"{layout.FORMAT_ATTR!r} attribute"
+            )
+        check_format_version(attrs[layout.FORMAT_ATTR], url)
+    except BaseException:
+        backend.close()
+        raise
+    return backend
+
+
+def format_version(backend: Backend) -> tuple[int, int]:
+    """The ``(major, minor)`` format version of an opened dataset."""
+    return parse_format_version(backend.root_attrs()[layout.FORMAT_ATTR], backend.url)
+
+
+def read_info(backend: Backend) -> DatasetInfo:
+    """The dataset's :class:`DatasetInfo` from the root ``dataset`` attribute."""
+    attrs = backend.root_attrs()
+    if layout.INFO_ATTR not in attrs:
+        raise MetadataError(f"{backend.url}: root attribute {layout.INFO_ATTR!r} (DatasetInfo) is missing")
+    data = attrs[layout.INFO_ATTR]
+    if is_newer_minor(format_version(backend)):
+        data = drop_unknown(DatasetInfo, data)
+    info: DatasetInfo = validate_model(DatasetInfo, data, f"DatasetInfo of {backend.url}")
+    return info

@@ -1,0 +1,258 @@
+"""Writing datasets: trials and calibrations, each visible only once complete."""
+
+from __future__ import annotations
+
+import datetime as dt
+import os
+from collections.abc import Mapping
+from types import TracebackType
+from typing import Any
+
+import numpy as np
+
+from uwlpd.errors import (
+    CalibrationNotFoundError,
+    LayoutError,
+    MetadataError,
+    TrialExistsError,
+    WriteError,
+)
+from uwlpd.meta.base import check_id, validate_model
+from uwlpd.meta.calibration import CalibrationMeta
+from uwlpd.meta.dataset import DatasetInfo
+from uwlpd.meta.trial import RobotTrialMeta, SimTrialMeta, parse_trial_meta
+from uwlpd.meta.version import FORMAT_VERSION
+from uwlpd.store import layout
+from uwlpd.store.backend import Backend, backend_class, detect_format
+from uwlpd.store.catalog import flatten_meta
+from uwlpd.store.checks import array_problems
+from uwlpd.store.opening import open_backend, read_info
+
+AnyMeta = RobotTrialMeta | SimTrialMeta
+
+
+class DatasetWriter:
+    """Adds trials and calibrations to a dataset.
+
+    Zarr makes each trial visible as soon as :meth:`add_trial` returns. HDF5 writes a
+    temporary copy of the file and replaces the original on :meth:`close`; leaving the
+    ``with`` block with an exception discards the whole session.
+
+    Use :meth:`create` for a new dataset and :meth:`open` to add to an existing one.
+    """
+
+    def __init__(self, backend: Backend, info: DatasetInfo) -> None:
+        self.backend = backend
+        self._info = info
+        self._closed = False
+
+    # -- construction -----------------------------------------------------------------
+
+    @classmethod
+    def create(
+        cls, url: str | os.PathLike[str], info: DatasetInfo | Mapping[str, Any], *,
+        format: str | None = None, overwrite: bool = False,
+    ) -> DatasetWriter:
+        """Create a new dataset at ``url`` (``format`` from the suffix if not given)."""
+        url = os.fspath(url)
+        info = info if isinstance(info, DatasetInfo) else validate_model(DatasetInfo, info, "DatasetInfo")
+        if not info.created:
+            info = info.model_copy(update={"created": _now()})
+        kind = format or detect_format(url, for_create=True)
+        root = {layout.FORMAT_ATTR: FORMAT_VERSION, layout.INFO_ATTR: info.model_dump(mode="json")}
+        backend = backend_class(kind).create(url, root, overwrite=overwrite)
+        for group in (layout.TRIALS, layout.CALIBRATIONS):
+            backend.set_group_attrs(group, {})
+        backend.set_group_attrs(layout.CATALOG, {layout.CATALOG_ROWS_ATTR: []})
+        return cls(backend, info)
+
+    @classmethod
+    def open(cls, url: str | os.PathLike[str]) -> DatasetWriter:
+        """Open an existing dataset to add to it."""
+        backend = open_backend(os.fspath(url), read_only=False)
+        return cls(backend, read_info(backend))
+
+    def __enter__(self) -> DatasetWriter:
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+
+    def close(self) -> None:
+        """Make everything written durable and release the dataset."""
+        if not self._closed:
+            self._closed = True
+            self.backend.commit()
+            self.backend.close()
+
+    def abort(self) -> None:
+        """Discard what has not been made durable (all of an HDF5 session) and release."""
+        if not self._closed:
+            self._closed = True
+            self.backend.abort()
+            self.backend.close()
+
+    # -- dataset info -----------------------------------------------------------------
+
+    @property
+    def info(self) -> DatasetInfo:
+        """The dataset's :class:`DatasetInfo`."""
+        return self._info
+
+    def set_info(self, info: DatasetInfo) -> None:
+        """Replace the dataset's info (for example to bump its content version)."""
+        attrs = self.backend.root_attrs()
+        attrs[layout.INFO_ATTR] = info.model_dump(mode="json")
+        self.backend.set_root_attrs(attrs)
+        self._info = info
+
+    # -- trials -----------------------------------------------------------------------
+
+    def add_trial(
+        self,
+        meta: AnyMeta | Mapping[str, Any],
+        arrays: Mapping[str, Any],
+        *,
+        array_attrs: Mapping[str, Mapping[str, Any]] | None = None,
+        overwrite: bool = False,
+    ) -> AnyMeta:
+        """Write one trial; it becomes visible only when complete.
+
+        Args:
+            meta: TrialMeta (a model or a mapping, validated against the dataset vocabulary).
+            arrays: name (``"color"``, ``"labels/liquid"``, ...) -> numpy array or any array
+                with ``shape``, ``dtype`` and slicing (read ``SHARD_FRAMES`` frames at a time).
+            array_attrs: extra attributes per array (e.g. a thermal camera's radiometry).
+            overwrite: replace a trial with the same id instead of raising.
+
+        Returns:
+            The validated TrialMeta.
+
+        Raises:
+            MetadataError: bad metadata. LayoutError: arrays do not fit the layout.
+            TrialExistsError: the trial exists and ``overwrite`` is false.
+            WriteError: storage failed; the dataset is as it was.
+        """
+        trial = parse_trial_meta(meta, self._info.vocabulary)
+        tid = trial.trial_id
+        problems = array_problems(tid, trial.domain, arrays)
+        problems += _time_problems(tid, arrays.get("time_ns"))
+        if problems:
+            raise LayoutError("\n".join(problems))
+        exists = tid in self._trial_names()
+        if exists and not overwrite:
+            raise TrialExistsError(f"trial {tid!r} is already in {self.backend.url}; pass overwrite=True")
+        attrs = trial.model_dump(mode="json")
+        self._write_group(layout.TRIALS, tid, attrs, arrays, layout.TRIAL_ARRAYS, array_attrs or {},
+                          overwrite, before_commit=(lambda: self._drop_catalog_row(tid)) if exists else None)
+        self._put_catalog_row(trial)
+        return trial
+
+    def delete_trial(self, trial_id: str) -> None:
+        """Remove a trial and its catalog row."""
+        check_id(trial_id)
+        self._drop_catalog_row(trial_id)
+        self.backend.delete_group(layout.trial_path(trial_id))
+
+    def _trial_names(self) -> set[str]:
+        return {n for n in self.backend.children(layout.TRIALS) if not layout.is_hidden(n)}
+
+    # -- calibrations -----------------------------------------------------------------
+
+    def add_calibration(
+        self, meta: CalibrationMeta | Mapping[str, Any], points_color: np.ndarray,
+        points_thermal: np.ndarray, *, overwrite: bool = False,
+    ) -> CalibrationMeta:
+        """Write a calibration with its corresponding corner sets ((N, 2) float32, px)."""
+        cal = meta if isinstance(meta, CalibrationMeta) else validate_model(CalibrationMeta, meta, "CalibrationMeta")
+        cid = cal.calibration_id
+        pc = np.asarray(points_color, dtype=np.float32)
+        pt = np.asarray(points_thermal, dtype=np.float32)
+        if pc.ndim != 2 or pc.shape[1] != 2 or pc.shape != pt.shape:
+            raise LayoutError(
+                f"calibration {cid!r}: points_color {pc.shape} and points_thermal {pt.shape} must both "
+                "be (N, 2) with the same N"
+            )
+        names = self.backend.children(layout.CALIBRATIONS)
+        if cid in names and not overwrite:
+            raise TrialExistsError(f"calibration {cid!r} is already in {self.backend.url}; pass overwrite=True")
+        self._write_group(layout.CALIBRATIONS, cid, cal.model_dump(mode="json"),
+                          {"points_color": pc, "points_thermal": pt}, layout.CALIBRATION_ARRAYS, {},
+                          overwrite, before_commit=None)
+        return cal
+
+    def require_calibration(self, calibration_id: str) -> None:
+        """Raise :class:`CalibrationNotFoundError` unless the calibration is in the dataset."""
+        if calibration_id not in self.backend.children(layout.CALIBRATIONS):
+            raise CalibrationNotFoundError(f"no calibration {calibration_id!r} in {self.backend.url}")
+
+    # -- internals --------------------------------------------------------------------
+
+    def _write_group(
+        self, parent: str, name: str, attrs: dict[str, Any], arrays: Mapping[str, Any],
+        specs: Mapping[str, layout.ArraySpec], extra_attrs: Mapping[str, Mapping[str, Any]],
+        overwrite: bool, before_commit: Any,
+    ) -> None:
+        writer = self.backend.begin_group(parent, name, overwrite)
+        try:
+            for array_name, source in arrays.items():
+                spec = specs.get(array_name) or _cache_spec(array_name, source)
+                shape = tuple(int(s) for s in source.shape)
+                target = writer.create_array(
+                    spec, shape, {**spec.default_attrs(), **extra_attrs.get(array_name, {})}
+                )
+                _copy_blocks(source, target, shape)
+            if before_commit is not None:
+                before_commit()
+            writer.commit(attrs)
+        except BaseException as exc:
+            writer.abort()
+            if isinstance(exc, (MetadataError, LayoutError)) or not isinstance(exc, Exception):
+                raise
+            raise WriteError(f"writing {parent}/{name} in {self.backend.url} failed: {exc}") from exc
+
+    def _catalog_rows(self) -> list[dict[str, Any]]:
+        attrs = self.backend.group_attrs(layout.CATALOG) or {}
+        rows = attrs.get(layout.CATALOG_ROWS_ATTR, [])
+        return list(rows) if isinstance(rows, list) else []
+
+    def _put_catalog_row(self, trial: AnyMeta) -> None:
+        rows = [r for r in self._catalog_rows() if r.get("trial_id") != trial.trial_id]
+        rows.append(flatten_meta(trial))
+        self.backend.set_group_attrs(layout.CATALOG, {layout.CATALOG_ROWS_ATTR: rows})
+
+    def _drop_catalog_row(self, trial_id: str) -> None:
+        rows = [r for r in self._catalog_rows() if r.get("trial_id") != trial_id]
+        self.backend.set_group_attrs(layout.CATALOG, {layout.CATALOG_ROWS_ATTR: rows})
+
+
+def _copy_blocks(source: Any, target: Any, shape: tuple[int, ...]) -> None:
+    if not shape or shape[0] == 0:
+        return
+    step = layout.SHARD_FRAMES
+    for start in range(0, shape[0], step):
+        target[start:start + step] = np.ascontiguousarray(source[start:start + step])
+
+
+def _cache_spec(name: str, source: Any) -> layout.ArraySpec:
+    dims: tuple[str | int, ...] = ("T", *(f"d{i}" for i in range(1, len(source.shape))))
+    return layout.ArraySpec(name, np.dtype(source.dtype), dims, None, layout.WORDS,
+                            description="derived data (cache)")
+
+
+def _time_problems(trial_id: str, time_ns: Any) -> list[str]:
+    if time_ns is None or np.dtype(time_ns.dtype) != np.int64 or len(time_ns.shape) != 1:
+        return []
+    values = np.asarray(time_ns[:])
+    if values.size > 1 and bool(np.any(np.diff(values) <= 0)):
+        return [f"trial {trial_id!r}: time_ns must be strictly increasing"]
+    return []
+
+
+def _now() -> str:
+    return dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
