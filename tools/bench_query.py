@@ -16,6 +16,7 @@ list-comprehension baseline.
 from __future__ import annotations
 
 import argparse
+import math
 import random
 import statistics
 import sys
@@ -35,30 +36,32 @@ MAIN_LIMIT_MS = 10.0
 Predicate = Callable[[Row], bool]
 
 
-def _num(value: object) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
+def _number(value: object) -> float:
+    """A row value as a number, NaN (false in every ordering) where it is not one."""
+    return float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else math.nan
 
+
+MAIN = 'source == "mug" and fill >= 60 and motion != "high"'
+MIX = (
+    'domain == "sim" and (camera_height == "low" or camera_distance == "far")'
+    " and not liquid_rendered == false"
+)
 
 QUERIES: list[tuple[str, str, Predicate]] = [
-    ("main", 'source == "mug" and fill >= 60 and motion != "high"',
-     lambda r: r.get("source") == "mug" and _num(r.get("fill")) and r["fill"] >= 60
-     and r.get("motion") != "high"),
+    ("main", MAIN,
+     lambda r: r.get("source") == "mug" and _number(r.get("fill")) >= 60 and r.get("motion") != "high"),
     ("membership", 'target in ["bowl", "pan", "fruit_bowl"]',
      lambda r: r.get("target") in ("bowl", "pan", "fruit_bowl")),
-    ("boolean mix",
-     'domain == "sim" and (camera_height == "low" or camera_distance == "far") and not liquid_rendered == false',
-     lambda r: r.get("domain") == "sim" and (r.get("camera_height") == "low" or r.get("camera_distance") == "far")
-     and r.get("liquid_rendered") is not False),
+    ("boolean mix", MIX,
+     lambda r: r.get("domain") == "sim" and r.get("liquid_rendered") is not False
+     and (r.get("camera_height") == "low" or r.get("camera_distance") == "far")),
     ("float range", "reflectivity > 0.5 and index_of_refraction <= 1.4",
-     lambda r: _num(r.get("reflectivity")) and r["reflectivity"] > 0.5
-     and _num(r.get("index_of_refraction")) and r["index_of_refraction"] <= 1.4),
+     lambda r: _number(r.get("reflectivity")) > 0.5 and _number(r.get("index_of_refraction")) <= 1.4),
     ("id lookup", 'trial_id == "sim-05000"', lambda r: r.get("trial_id") == "sim-05000"),
-    ("nulls", "target_ml != null and target_ml >= 100",
-     lambda r: _num(r.get("target_ml")) and r["target_ml"] >= 100),
+    ("nulls", "target_ml != null and target_ml >= 100", lambda r: _number(r.get("target_ml")) >= 100),
     ("not in", "activity_video not in [1, 2, 3]", lambda r: r.get("activity_video") not in (1, 2, 3)),
     ("dotted", 'quality.frames >= 150 and collection in ["prior", "new"]',
-     lambda r: _num(r.get("quality.frames")) and r["quality.frames"] >= 150
-     and r.get("collection") in ("prior", "new")),
+     lambda r: _number(r.get("quality.frames")) >= 150 and r.get("collection") in ("prior", "new")),
 ]
 
 
@@ -95,7 +98,8 @@ def sim_trial(index: int, rng: random.Random) -> dict[str, Any]:
 def build_rows(seed: int) -> list[Row]:
     """All 11,131 catalog rows, validated as TrialMeta and flattened."""
     rng = random.Random(seed)
-    metas = [robot_trial(i, rng) for i in range(ROBOT_TRIALS)] + [sim_trial(i, rng) for i in range(SIM_TRIALS)]
+    metas = [robot_trial(i, rng) for i in range(ROBOT_TRIALS)]
+    metas += [sim_trial(i, rng) for i in range(SIM_TRIALS)]
     return [flatten_meta(parse_trial_meta(m)) for m in metas]
 
 
@@ -141,15 +145,17 @@ def main(argv: list[str] | None = None) -> int:
     rows = build_rows(args.seed)
     n_fields = len(Catalog(rows).fields)
     print(f"catalog: {len(rows):,} rows ({ROBOT_TRIALS:,} robot + {SIM_TRIALS:,} sim), {n_fields} fields, "
-          f"built in {time.perf_counter() - start:.1f} s; {args.runs} runs per query, times in ms, compile included")
-    header = f"{'query':<12} {'hits':>6} {'cold':>8} {'median':>8} {'p95':>8} {'no-cache':>9} {'baseline':>9} {'ratio':>7}"
+          f"built in {time.perf_counter() - start:.1f} s")
+    print(f"{args.runs} runs per query; times in ms, compile included; python {sys.version.split()[0]}")
+    columns = ("cold", "median", "p95", "no-cache", "baseline")
+    header = f"{'query':<12} {'hits':>6} " + " ".join(f"{c:>9}" for c in columns) + f" {'ratio':>7}"
     print(header)
     print("-" * len(header))
     status = 0
     results = {}
     for name, expression, predicate in QUERIES:
         r = results[name] = bench_one(rows, expression, predicate, args.runs)
-        print(f"{name:<12} {r['hits']:>6} {r['cold']:>8.3f} {r['median']:>8.3f} {r['p95']:>8.3f} "
+        print(f"{name:<12} {r['hits']:>6} {r['cold']:>9.3f} {r['median']:>9.3f} {r['p95']:>9.3f} "
               f"{r['fresh']:>9.3f} {r['baseline']:>9.3f} {r['baseline'] / r['median']:>6.1f}x"
               + ("" if r["agrees"] else "  MISMATCH"))
         status = status or (0 if r["agrees"] else 2)

@@ -133,3 +133,124 @@ def require(module: str, extra: str) -> object:
         raise MissingDependencyError(
             f"{module!r} is needed for this; install it with: pip install 'uwlpd[{extra}]'"
         ) from exc
+
+
+# --- synthetic data ---------------------------------------------------------------------
+
+
+class SynthError(UwlpdError, ValueError):
+    """Synthetic data could not be generated or read: bad parameters or a damaged truth file."""
+
+
+class SynthTruthNotFoundError(SynthError, FileNotFoundError):
+    """A recording has no generator truth (``truth.npz``) beside it."""
+
+
+class SynthOutputExistsError(SynthError, FileExistsError):
+    """The output of a synth command already exists and overwriting was not asked for."""
+
+
+# --- recordings -------------------------------------------------------------------------
+
+
+class RecordingError(UwlpdError, ValueError):
+    """A raw recording cannot be read as a trial; the message names the file and stream."""
+
+
+class NoImageStreamsError(RecordingError):
+    """A recording holds no image streams (no sensor_msgs Image or CompressedImage)."""
+
+
+class UnsupportedEncodingError(RecordingError):
+    """An image encoding uwlpd does not read."""
+
+
+class CorruptRecordingError(RecordingError):
+    """A recording is truncated or corrupt."""
+
+
+class StreamShapeError(RecordingError):
+    """Frame sizes change within a stream."""
+
+
+# --- releases ---------------------------------------------------------------------------
+
+
+class ReleaseError(UwlpdError):
+    """A dataset release could not be built, read, verified, compared or published."""
+
+
+class ReleaseNotFoundError(ReleaseError, FileNotFoundError):
+    """Nothing at the given path or URL, or a file a release needs is missing."""
+
+
+class ReleaseExistsError(ReleaseError, FileExistsError):
+    """A release already exists where a new one was to be built or published."""
+
+
+class ManifestError(ReleaseError, ValueError):
+    """A release's ``manifest.json`` is unreadable or does not validate."""
+
+
+class IncompleteReleaseError(ReleaseError, ValueError):
+    """A release has no ``manifest.json``: it was never finished (or is half published)."""
+
+
+class VersionBumpError(ReleaseError, ValueError):
+    """A release's version does not fit its changes under the semver rules."""
+
+
+class SplitError(ReleaseError, ValueError):
+    """A split is malformed, names an unknown field, or is not in the release."""
+
+
+class ReleaseVerifyError(ReleaseError, ValueError):
+    """A release's files do not match its manifest (missing, extra or changed files)."""
+
+
+class PublishError(ReleaseError, OSError):
+    """Uploading a release failed; the target has no manifest, so the release is invisible."""
+
+
+class ReleaseStorageError(ReleaseError, OSError):
+    """The storage holding a release (a directory or an object store) could not be reached or read."""
+
+
+# --- models and evaluation --------------------------------------------------------------
+
+
+class ShapeError(UwlpdError, ValueError):
+    """An array or tensor has the wrong shape, dtype or value range; the message gives both."""
+
+
+class UnknownModelError(UwlpdError, KeyError):
+    """No model, input type or fusion mode by that name; the message lists the known ones."""
+
+    def __str__(self) -> str:
+        return str(self.args[0]) if self.args else ""
+
+
+class LoaderError(UwlpdError, ValueError):
+    """A loader cannot serve what was asked: no frames selected, a target the trials lack, ..."""
+
+
+class EvaluationError(UwlpdError, ValueError):
+    """An evaluation cannot be computed: bad thresholds, slack or run directory."""
+
+
+# --- calibration and ground truth -------------------------------------------------------
+
+
+class CalibrationError(UwlpdError, ValueError):
+    """A calibration cannot be computed or is too poor to use."""
+
+
+class GroundTruthError(UwlpdError, ValueError):
+    """A ground-truth step cannot run on a trial (e.g. no table plane found)."""
+
+
+# --- ingest -----------------------------------------------------------------------------
+
+
+class IngestError(UwlpdError, RuntimeError):
+    """One or more recordings failed to ingest; the message lists them."""

@@ -143,7 +143,7 @@ def render_tokens(expr: Expr, draw: Callable[[Any], Any]) -> list[str]:
         return ["not", *child(expr.operand, isinstance(expr.operand, (And, Or)))]
     word, inner = ("and", (And, Or)) if isinstance(expr, And) else ("or", (Or,))
     out: list[str] = []
-    for i, sub in enumerate(expr.operands):  # type: ignore[union-attr]
+    for i, sub in enumerate(expr.operands):
         out += ([word] if i else []) + child(sub, isinstance(sub, inner))
     return out
 
@@ -155,12 +155,13 @@ def _wordy(char: str) -> bool:
 def render(expr: Expr, draw: Callable[[Any], Any]) -> str:
     """Expression text with random whitespace (none at all where the tokens allow it)."""
     tokens = render_tokens(expr, draw)
-    text = draw(st.sampled_from(["", " ", "\n"]))
+    text = str(draw(st.sampled_from(["", " ", "\n"])))
     for prev, tok in zip(["", *tokens], tokens, strict=False):
         glued = prev and not (_wordy(prev[-1]) and _wordy(tok[0]))
-        text += draw(st.sampled_from(["", " ", "\t"] if glued else [" ", "  ", "\r\n", "\t "])) if prev else ""
+        if prev:
+            text += str(draw(st.sampled_from(["", " ", "\t"] if glued else [" ", "  ", "\r\n", "\t "])))
         text += tok
-    return text + draw(st.sampled_from(["", " ", "\n"]))
+    return text + str(draw(st.sampled_from(["", " ", "\n"])))
 
 
 def _columns(table: list[dict[str, object]]) -> dict[str, list[Any]]:
@@ -172,7 +173,9 @@ def _columns(table: list[dict[str, object]]) -> dict[str, list[Any]]:
 
 @settings(max_examples=1000, derandomize=True, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(table=tables, expr=expressions, data=st.data())
-def test_evaluate_matches_brute_force(table: list[dict[str, object]], expr: Expr, data: st.DataObject) -> None:
+def test_evaluate_matches_brute_force(
+    table: list[dict[str, object]], expr: Expr, data: st.DataObject
+) -> None:
     text = render(expr, data.draw)
     query = compile_query(text, FIELDS)
     cache: dict[str, Any] = {}
@@ -261,7 +264,8 @@ def test_hand_checked_cases(expression: str, expected: list[str]) -> None:
 
 def test_precedence_not_over_and_over_or() -> None:
     a, b, c = (Compare(name, "==", 1) for name in "abc")
-    assert parse("a == 1 or b == 2 and not c == 3") == Or((a, And((Compare("b", "==", 2), Not(Compare("c", "==", 3))))))
+    b2, c3 = Compare("b", "==", 2), Compare("c", "==", 3)
+    assert parse("a == 1 or b == 2 and not c == 3") == Or((a, And((b2, Not(c3)))))
     assert parse("not a == 1 and b == 1 or c == 1") == Or((And((Not(a), b)), c))
     assert parse("a == 1 and (b == 1 or c == 1)") == And((a, Or((b, c))))
     assert parse("((a == 1))") == a
@@ -345,9 +349,11 @@ def test_error_messages_read_well() -> None:
         "x = 1": "use '=='",
         "x == mug": 'strings need quotes: "mug"',
         "__import__('os')": "after field '__import__'",
+        "liquid_rendered": "a bool field is tested with liquid_rendered == true",
+        "a == 1 and liquid_rendered or b == 2": "liquid_rendered == true",
     }
     for expression, words in cases.items():
-        with pytest.raises(QuerySyntaxError, match=None) as info:
+        with pytest.raises(QuerySyntaxError) as info:
             parse(expression)
         assert words in str(info.value), (expression, str(info.value))
         assert f"at position {info.value.position}" in str(info.value)
@@ -378,7 +384,8 @@ def test_hostile_input_executes_nothing(tmp_path: Path, monkeypatch: pytest.Monk
 
 def test_module_never_calls_eval_exec_or_compile() -> None:
     tree = ast.parse(inspect.getsource(query_module))
-    called = {node.func.id for node in ast.walk(tree) if isinstance(node, ast.Call) and isinstance(node.func, ast.Name)}
+    calls = [node.func for node in ast.walk(tree) if isinstance(node, ast.Call)]
+    called = {func.id for func in calls if isinstance(func, ast.Name)}
     assert not called & {"eval", "exec", "compile", "__import__", "getattr", "open"}
 
 
@@ -428,7 +435,8 @@ def test_evaluate_shape_dtype_and_empty_table() -> None:
     query = compile_query("a == 1", ["a"])
     mask = query.evaluate({"a": []}, 0, {})
     assert mask.dtype == np.bool_ and mask.shape == (0,)
-    assert query.evaluate({"a": [1, 1.0, True, None, "1"]}, 5, {}).tolist() == [True, True, False, False, False]
+    mask = query.evaluate({"a": [1, 1.0, True, None, "1"]}, 5, {})
+    assert mask.tolist() == [True, True, False, False, False]
 
 
 def test_evaluate_checks_columns() -> None:
@@ -462,4 +470,6 @@ def test_unusual_column_values() -> None:
         "v == 18446744073709551616": [False, False, False, False, False, True, False],
         "v < 18446744073709551615": [False, True, True, False, False, False, False],
     }.items():
-        assert compile_query(text, ["v"]).evaluate({"v": values}, len(values), cache).tolist() == expected, text
+        query = compile_query(text, ["v"])
+        assert query.evaluate({"v": values}, len(values), cache).tolist() == expected, text
+        assert [matches(query.expr, {"v": v}) for v in values] == expected, text

@@ -1,4 +1,4 @@
-"""Lossless conversion between backends (``uwlpd convert``)."""
+"""Lossless copies between datasets and backends (``uwlpd convert``)."""
 
 from __future__ import annotations
 
@@ -8,16 +8,42 @@ from collections.abc import Callable
 import fsspec
 
 from uwlpd.errors import UwlpdError
+from uwlpd.store import layout
 from uwlpd.store.backend import detect_format
-from uwlpd.store.dataset import open_dataset
+from uwlpd.store.dataset import Dataset, open_dataset
 from uwlpd.store.writer import DatasetWriter
+
+
+def copy_trials(
+    source: Dataset, writer: DatasetWriter, *, overwrite: bool = False,
+    progress: Callable[[str], None] | None = None,
+) -> int:
+    """Copy every calibration the writer lacks and every complete trial, unchanged.
+
+    Returns:
+        The number of trials copied.
+    """
+    have = set(writer.backend.children(layout.CALIBRATIONS))
+    for cid in source.calibration_ids:
+        if cid not in have:
+            cal = source.calibration(cid)
+            writer.add_calibration(cal.meta, cal.points_color, cal.points_thermal)
+    for tid in source.trial_ids:
+        trial = source.trial(tid)
+        writer.add_trial(
+            trial.meta, {n: a.handle for n, a in trial.arrays.items()},
+            array_attrs={n: a.attrs for n, a in trial.arrays.items()}, overwrite=overwrite,
+        )
+        if progress is not None:
+            progress(tid)
+    return len(source.trial_ids)
 
 
 def convert_dataset(
     source: str | os.PathLike[str], destination: str | os.PathLike[str], *,
     format: str | None = None, progress: Callable[[str], None] | None = None,
 ) -> int:
-    """Copy every calibration and complete trial into a new dataset, arrays and attributes unchanged.
+    """Copy a dataset into a new one, arrays and attributes unchanged.
 
     Args:
         source: dataset to read.
@@ -37,21 +63,10 @@ def convert_dataset(
         try:
             with writer:
                 writer.backend.set_root_attrs(src.backend.root_attrs())
-                for cid in src.calibration_ids:
-                    cal = src.calibration(cid)
-                    writer.add_calibration(cal.meta, cal.points_color, cal.points_thermal)
-                for tid in src.trial_ids:
-                    trial = src.trial(tid)
-                    writer.add_trial(
-                        trial.meta, {n: a.handle for n, a in trial.arrays.items()},
-                        array_attrs={n: a.attrs for n, a in trial.arrays.items()},
-                    )
-                    if progress is not None:
-                        progress(tid)
+                return copy_trials(src, writer, progress=progress)
         except BaseException:
             if kind == "zarr":
                 fs, path = fsspec.core.url_to_fs(destination)
                 if fs.exists(path):
                     fs.rm(path, recursive=True)
             raise
-        return len(src.trial_ids)

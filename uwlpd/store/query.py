@@ -50,6 +50,8 @@ KEYWORDS: Final = frozenset({"and", "or", "not", "in", "true", "false", "True", 
 _CONSTANTS: Final[dict[str, Scalar]] = {
     "true": True, "True": True, "false": False, "False": False, "null": None, "None": None,
 }
+_OPAQUE: Final = object()
+_SCALAR_TYPES: Final = (str, int, float, np.generic, type(None))
 _ESCAPABLE: Final = frozenset("\\\"'")
 _HINTS: Final = {"=": "; use '==' to compare", "&": "; use 'and'", "|": "; use 'or'", "!": "; use 'not'"}
 
@@ -104,18 +106,22 @@ Expr: TypeAlias = Compare | In | Not | And | Or
 # --- tokenizer --------------------------------------------------------------------------
 
 
+_Kind: TypeAlias = Literal["name", "keyword", "op", "punct", "string", "number", "end"]
+
+
 class _Token(NamedTuple):
-    kind: Literal["name", "keyword", "op", "punct", "string", "number", "end"]
+    kind: _Kind
     text: str
     value: Scalar
     pos: int
 
 
 _SPACE = re.compile(r"[ \t\r\n]*")
-_NUMBER = re.compile(r"-?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?", re.ASCII)
-_NAME = re.compile(r"[A-Za-z_]\w*(?:\.[A-Za-z_]\w*)*", re.ASCII)
-_OP = re.compile(r"==|!=|<=|>=|<|>")
-_PUNCT = re.compile(r"[()\[\],]")
+_TOKEN = re.compile(
+    r"(?P<number>-?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?)|(?P<name>[A-Za-z_]\w*(?:\.[A-Za-z_]\w*)*)"
+    r"|(?P<op>==|!=|<=|>=|<|>)|(?P<punct>[()\[\],])",
+    re.ASCII,
+)
 _STRING = {q: re.compile(rf"{q}((?:[^{q}\\]|\\.)*){q}", re.DOTALL) for q in "\"'"}
 _ESCAPE = re.compile(r"\\(.)", re.DOTALL)
 
@@ -133,28 +139,22 @@ def _tokens(text: str) -> Iterator[_Token]:
     """Yield the tokens of ``text`` lazily, so the leftmost problem is the one reported."""
     pos = _skip_space(text, 0)
     while pos < len(text):
-        token = _read_token(text, pos)
+        token = _read_string(text, pos) if text[pos] in _STRING else _read_token(text, pos)
         yield token
         pos = _skip_space(text, token.pos + len(token.text))
     yield _Token("end", "", None, len(text))
 
 
 def _read_token(text: str, pos: int) -> _Token:
-    char = text[pos]
-    if char in _STRING:
-        return _read_string(text, pos)
-    if (match := _NUMBER.match(text, pos)) is not None:
-        return _Token("number", match.group(), _number_value(text, pos, match.group()), pos)
-    if (match := _NAME.match(text, pos)) is not None:
-        word = match.group()
-        if word in KEYWORDS:
-            return _Token("keyword", word, _CONSTANTS.get(word), pos)
-        return _Token("name", word, word, pos)
-    if (match := _OP.match(text, pos)) is not None:
-        return _Token("op", match.group(), None, pos)
-    if (match := _PUNCT.match(text, pos)) is not None:
-        return _Token("punct", match.group(), None, pos)
-    raise _bad_character(text, pos)
+    match = _TOKEN.match(text, pos)
+    if match is None:
+        raise _bad_character(text, pos)
+    kind, word = cast(_Kind, match.lastgroup), match.group()
+    if kind == "number":
+        return _Token(kind, word, _number_value(text, pos, word), pos)
+    if kind == "name" and word in KEYWORDS:
+        return _Token("keyword", word, _CONSTANTS.get(word), pos)
+    return _Token(kind, word, word, pos)
 
 
 def _bad_character(text: str, pos: int) -> QuerySyntaxError:
@@ -232,22 +232,25 @@ class _Parser:
         message = f"{prefix}expected {expected}{context}, found {found}{hint}"
         return _syntax_error(self.text, self.token.pos, message, expected)
 
+    def _accept(self, text: str) -> bool:
+        if self._at(text):
+            self._advance()
+            return True
+        return False
+
     def _expect(self, text: str) -> None:
-        if not self._at(text):
+        if not self._accept(text):
             raise self._error(repr(text))
-        self._advance()
 
     def _disjunction(self) -> Expr:
         operands = [self._conjunction()]
-        while self._at("or"):
-            self._advance()
+        while self._accept("or"):
             operands.append(self._conjunction())
         return operands[0] if len(operands) == 1 else Or(tuple(operands))
 
     def _conjunction(self) -> Expr:
         operands = [self._negation()]
-        while self._at("and"):
-            self._advance()
+        while self._accept("and"):
             operands.append(self._negation())
         return operands[0] if len(operands) == 1 else And(tuple(operands))
 
@@ -276,14 +279,13 @@ class _Parser:
         if self._is("op"):
             op = cast(CompareOp, self._advance().text)
             return Compare(name, op, self._literal())
-        negated = self._at("not")
-        if negated:
-            self._advance()
-            if not self._at("in"):
-                raise self._error("'in' after 'not'")
-        if not self._at("in"):
-            raise self._error("a comparison operator, 'in' or 'not in'", context=f" after field {name!r}")
-        self._advance()
+        negated = self._accept("not")
+        if negated and not self._accept("in"):
+            raise self._error("'in' after 'not'")
+        if not negated and not self._accept("in"):
+            bare = self._is("end") or self._at("and") or self._at("or") or self._at(")")
+            raise self._error("a comparison operator, 'in' or 'not in'", context=f" after field {name!r}",
+                              hint=f"; a bool field is tested with {name} == true" if bare else "")
         return In(name, self._list(), negated)
 
     def _list(self) -> tuple[Scalar, ...]:
@@ -291,12 +293,10 @@ class _Parser:
         values: list[Scalar] = []
         if not self._at("]"):
             values.append(self._literal())
-            while self._at(","):
-                self._advance()
+            while self._accept(","):
                 values.append(self._literal())
-        if not self._at("]"):
+        if not self._accept("]"):
             raise self._error("',' or ']'")
-        self._advance()
         return tuple(values)
 
     def _literal(self) -> Scalar:
@@ -357,7 +357,9 @@ def _kind(value: object) -> str:
     return "str" if isinstance(value, str) else "other"
 
 
-_ORDER: Final[dict[str, Callable[[Any, Any], bool]]] = {"<": operator.lt, "<=": operator.le, ">": operator.gt, ">=": operator.ge}
+_ORDER: Final[dict[str, Callable[[Any, Any], bool]]] = {
+    "<": operator.lt, "<=": operator.le, ">": operator.gt, ">=": operator.ge,
+}
 
 
 def compare(value: object, op: CompareOp, literal: Scalar) -> bool:
@@ -367,6 +369,7 @@ def compare(value: object, op: CompareOp, literal: Scalar) -> bool:
     equals ``1``; ``!=`` is its negation. Ordering holds only between two numbers, two strings
     or two bools, and is False for null, NaN and mixed domains.
     """
+    value = value.item() if isinstance(value, np.generic) else value
     kind = _kind(value)
     if op == "==" or op == "!=":
         equal = kind == _kind(literal) and kind != "other" and value == literal
@@ -415,26 +418,29 @@ class _Column:
 
 
 def _prepare(values: Sequence[object]) -> _Column:
-    groups: dict[str, tuple[list[int], list[Any]]] = {k: ([], []) for k in ("bool", "num", "str")}
-    none = np.zeros(len(values), dtype=bool)
-    for i, value in enumerate(values):
-        if isinstance(value, np.generic):
-            value = value.item()
-        kind = _kind(value)
-        if kind == "none":
-            none[i] = True
-        elif kind != "other":
-            groups[kind][0].append(i)
-            groups[kind][1].append(value)
+    try:
+        uniques, inverse = _factorize(values)
+    except TypeError:  # an unhashable value: it equals nothing, like any other foreign value
+        uniques, inverse = _factorize([v if isinstance(v, _SCALAR_TYPES) else _OPAQUE for v in values])
+    kinds = [_kind(u) for u in uniques]
+    none = np.array([k == "none" for k in kinds], dtype=bool)[inverse]
     domains = {}
-    for kind, (rows, members) in groups.items():
-        if rows:
-            uniques = sorted(set(members))
-            ranks = {u: r for r, u in enumerate(uniques)}
-            codes = np.full(len(values), -1, dtype=np.int32)
-            codes[rows] = [ranks[v] for v in members]
-            domains[kind] = _Domain(uniques, ranks, codes)
+    for kind in ("bool", "num", "str"):
+        members = {u for u, k in zip(uniques, kinds, strict=True) if k == kind}
+        if members:
+            ordered = sorted(members)
+            ranks = {u: r for r, u in enumerate(ordered)}
+            table = [ranks[u] if k == kind else -1 for u, k in zip(uniques, kinds, strict=True)]
+            domains[kind] = _Domain(ordered, ranks, np.array(table, dtype=np.int32)[inverse])
     return _Column(values, len(values), none, domains)
+
+
+def _factorize(values: Sequence[object]) -> tuple[list[Any], npt.NDArray[np.intp]]:
+    """Distinct values (1, 1.0 and True kept apart) and each row's index into them."""
+    index: dict[tuple[type, object], int] = {}
+    codes = (index.setdefault((v.__class__, v), len(index)) for v in values)
+    inverse = np.fromiter(codes, dtype=np.intp, count=len(values))
+    return [v.item() if isinstance(v, np.generic) else v for _, v in index], inverse
 
 
 def _compare_mask(column: _Column, op: CompareOp, literal: Scalar) -> Mask:

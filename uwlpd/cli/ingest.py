@@ -1,0 +1,102 @@
+"""Conversion commands: ``calibrate``, ``ingest``, ``show``."""
+
+from __future__ import annotations
+
+import click
+from tqdm import tqdm
+
+from uwlpd.cli.common import UserError, handle_errors
+from uwlpd.errors import IngestError
+
+
+@click.command("calibrate")
+@click.argument("source", type=click.Path(exists=True))
+@click.option("-o", "--output", default="calib.json", show_default=True, type=click.Path(dir_okay=False),
+              help="CalibrationMeta JSON to write (corners go to <stem>.points.npz beside it).")
+@click.option("--board", default="9x6", show_default=True, help="Inner corners, COLSxROWS.")
+@click.option("--max-rmse", type=float, default=2.0, show_default=True, help="Refuse a fit worse than this, px.")
+@click.option("--min-frames", type=int, default=3, show_default=True, help="Fewest views with the board.")
+@click.option("--every", type=int, default=1, show_default=True, help="Use every n-th frame of a recording.")
+@click.option("--overlay", type=click.Path(dir_okay=False), default=None,
+              help="Overlay PNG (thermal edges over color); default <stem>.overlay.png.")
+@handle_errors
+def calibrate(source: str, output: str, board: str, max_rmse: float, min_frames: int, every: int,
+              overlay: str | None) -> None:
+    """Fit the thermal-to-color affine from a board recording or a folder of image pairs."""
+    import os
+
+    from uwlpd.calib.calibrate import CalibrationParams, calibrate_path, save_calibration
+    from uwlpd.calib.overlay import write_overlay
+    from uwlpd.meta.calibration import BoardSpec
+
+    try:
+        cols, rows = (int(v) for v in board.lower().split("x"))
+        spec = BoardSpec(cols=cols, rows=rows)
+    except ValueError:
+        raise UserError(f"--board {board!r}: expected COLSxROWS inner corners, e.g. 9x6") from None
+    params = CalibrationParams(board=spec, max_rmse_px=max_rmse, min_frames=min_frames, every=every)
+    with tqdm(desc="calibrate", unit="frame", disable=None) as bar:
+        result = calibrate_path(source, params, progress=bar.update)
+    written = save_calibration(result, output)
+    image = overlay or f"{os.path.splitext(output)[0]}.overlay.png"
+    write_overlay(source, result, image, every=every)
+    click.echo(f"board found in {len(result.frames_with_board)} frames, used {len(result.fit.used)} "
+               f"(rejected {len(result.fit.rejected)}); RMSE {result.meta.rmse_px:.3f} px")
+    click.echo("wrote " + ", ".join([*written, image]))
+
+
+@click.command("ingest")
+@click.argument("recordings", nargs=-1, required=True, type=click.Path(exists=True))
+@click.option("--calibration", "calibration", required=True, type=click.Path(exists=True, dir_okay=False),
+              help="calib.json from `uwlpd calibrate`.")
+@click.option("-o", "--output", required=True, help="Dataset to create or add to.")
+@click.option("--format", "fmt", type=click.Choice(["zarr", "hdf5"]), default=None,
+              help="Dataset format (default: from the suffix).")
+@click.option("--workers", type=int, default=1, show_default=True, help="Local worker processes.")
+@click.option("--scheduler", default=None, help="Dask distributed scheduler address (tcp://host:port).")
+@click.option("--keep-going", is_flag=True, help="Go on with the other recordings when one fails.")
+@click.option("--resume", is_flag=True, help="Skip trials already in the dataset; redo partial ones.")
+@click.option("--overwrite", is_flag=True, help="Replace trials that are already in the dataset.")
+@handle_errors
+def ingest(recordings: tuple[str, ...], calibration: str, output: str, fmt: str | None, workers: int,
+           scheduler: str | None, keep_going: bool, resume: bool, overwrite: bool) -> None:
+    """Convert RECORDINGS (MCAP, ROS 1 bags, folder captures) into a labelled dataset."""
+    from uwlpd.ingest.batch import IngestOptions
+    from uwlpd.ingest.batch import ingest as run
+
+    options = IngestOptions(format=fmt, workers=workers, scheduler=scheduler, keep_going=keep_going,
+                            resume=resume, overwrite=overwrite)
+    with tqdm(total=len(recordings), desc="ingest", unit="trial", disable=None) as bar:
+        try:
+            report = run(recordings, calibration, output, options, progress=lambda _o: bar.update())
+        except IngestError as exc:
+            bar.close()
+            raise UserError(str(exc)) from exc
+    click.echo(report.summary())
+
+
+@click.command("show")
+@click.argument("dataset")
+@click.argument("trial_id")
+@click.option("--frame", type=int, default=-1, show_default=True, help="Frame index (negative: from the end).")
+@click.option("-o", "--output", default=None, type=click.Path(dir_okay=False),
+              help="PNG to write (default <trial>-<frame>.png).")
+@handle_errors
+def show(dataset: str, trial_id: str, frame: int, output: str | None) -> None:
+    """Write a PNG of one frame: color with the liquid mask, depth, registered thermal."""
+    from uwlpd.show import trial_panel, write_png
+    from uwlpd.store.dataset import open_dataset
+
+    with open_dataset(dataset) as ds:
+        trial = ds.trials[trial_id]
+        index = frame % len(trial)
+        image = trial_panel(ds, trial, index)
+    path = output or f"{trial_id}-{index:04d}.png"
+    write_png(path, image)
+    click.echo(f"wrote {path}")
+
+
+def register(group: click.Group) -> None:
+    """Add the commands to the CLI."""
+    for command in (calibrate, ingest, show):
+        group.add_command(command)

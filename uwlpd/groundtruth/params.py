@@ -1,0 +1,37 @@
+"""Parameters of the ground-truth pipeline, each with its documented default."""
+
+from __future__ import annotations
+
+from pydantic import BaseModel, ConfigDict, Field
+
+
+class GroundTruthParams(BaseModel):
+    """Every knob of the thermal ground truth (DESIGN.md, "Ground truth").
+
+    All values go into each trial's provenance (``provenance.groundtruth``).
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    threshold: float = Field(0.6, gt=0, lt=1, description="Normalized temperature above which a pixel is liquid.")
+    onset_c: float = Field(
+        50.0,
+        description="Liquid onset: first frame whose hottest valid pixel exceeds this, deg C. Heated water "
+        "leaves the lip at >= 55 C; skin (<= 37 C), a lid warmed by the previous trial and water that "
+        "soaked into the towel and cooled (<= 48 C) stay below it.",
+    )
+    use_onset: bool = Field(True, description="Frames before onset reuse the onset frame's min/max.")
+    use_table: bool = Field(True, description="Drop liquid on the table plane (a spill soaked into the towel).")
+    use_depth_filter: bool = Field(True, description="Drop liquid nearer than near_m where a trial asks for it.")
+    near_m: float | None = Field(None, gt=0, description="Depth filter distance, m; a trial's own near_m wins.")
+    plane_voxel_m: float = Field(0.005, gt=0, description="Voxel size of the cloud the plane is fitted to, m.")
+    plane_distance_m: float = Field(0.008, gt=0, description="RANSAC inlier distance of the plane fit, m.")
+    plane_iterations: int = Field(500, ge=10, description="RANSAC iterations of the plane fit.")
+    plane_frames: int = Field(5, ge=1, description="Frames (spread over the trial) whose median depth is fitted.")
+    min_plane_inliers: float = Field(0.25, gt=0, le=1, description="Fewest inliers of a plausible table, fraction.")
+    table_tolerance_m: float = Field(0.012, gt=0, description="A pixel within this of the plane is table, m.")
+    container_min_height_m: float = Field(0.015, gt=0, description="Points this far above the plane are objects, m.")
+    container_contact_m: float = Field(0.03, gt=0, description="The target's lowest point is this near the plane, m.")
+    cluster_eps_m: float = Field(0.02, gt=0, description="DBSCAN neighbourhood of the object clusters, m.")
+    cluster_min_points: int = Field(8, ge=1, description="DBSCAN core size.")
+    lip_margin_px: int = Field(12, ge=0, description="Widening of the column band above the target's lip, px.")

@@ -1,0 +1,134 @@
+"""One recording -> one labelled trial: read, sync, register, ground truth, provenance."""
+
+from __future__ import annotations
+
+import datetime as dt
+import hashlib
+import os
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from uwlpd import __version__
+from uwlpd.errors import CalibrationError, MetadataError
+from uwlpd.groundtruth import GroundTruthInputs, GroundTruthParams, ground_truth
+from uwlpd.meta.calibration import CalibrationMeta
+from uwlpd.meta.trial import CameraModel, InputDigest, Provenance, RobotTrialMeta, parse_trial_meta
+from uwlpd.recordings import Recording, open_recording
+from uwlpd.recordings.sync import synchronise
+from uwlpd.store.layout import THERMAL_ADD_OFFSET, THERMAL_SCALE_FACTOR
+
+GROUND_TRUTH_STEPS = ("register", "normalize", "threshold", "table", "depth_filter")
+
+
+@dataclass
+class ConvertedTrial:
+    """A trial ready to be written: metadata, arrays, timings per stage (s)."""
+
+    meta: RobotTrialMeta
+    arrays: dict[str, np.ndarray]
+    timings_s: dict[str, float] = field(default_factory=dict)
+
+
+def recording_files(path: str) -> list[str]:
+    """Every file a recording consists of (the file itself, or all files of a folder capture)."""
+    if os.path.isfile(path):
+        return [path]
+    out = []
+    for root, _dirs, files in os.walk(path):
+        out += [os.path.join(root, f) for f in files]
+    return sorted(out)
+
+
+def digest_inputs(path: str) -> list[InputDigest]:
+    """sha256 and size of each file of a recording, read in 4 MiB blocks."""
+    base = path if os.path.isdir(path) else os.path.dirname(path)
+    digests = []
+    for name in recording_files(path):
+        h = hashlib.sha256()
+        with open(name, "rb") as fh:
+            for block in iter(lambda: fh.read(1 << 22), b""):
+                h.update(block)
+        digests.append(InputDigest(path=os.path.relpath(name, base), sha256=h.hexdigest(),
+                                   size_bytes=os.path.getsize(name)))
+    return digests
+
+
+def trial_meta_of(recording: Recording, vocabulary: dict[str, list[str | int]] | None = None) -> RobotTrialMeta:
+    """The recording's sidecar TrialMeta, with camera models from the recording when it has them."""
+    if recording.sidecar is None:
+        raise MetadataError(f"{recording.path}: no trial.yaml (TrialMeta) next to the recording")
+    data: dict[str, Any] = dict(recording.sidecar)
+    data.setdefault("domain", "robot")
+    for role in ("color", "thermal"):
+        if f"{role}_camera" not in data and role in recording.cameras:
+            data[f"{role}_camera"] = recording.cameras[role].model_dump(mode="json")
+    meta = parse_trial_meta(data, vocabulary)
+    if not isinstance(meta, RobotTrialMeta):
+        raise MetadataError(f"{recording.path}: trial.yaml describes a {meta.domain} trial, not a robot recording")
+    if meta.color_camera is None:
+        raise MetadataError(f"{recording.path}: no color camera intrinsics (CameraInfo or trial.yaml color_camera)")
+    return meta
+
+
+def convert_recording(
+    path: str, calibration: CalibrationMeta, params: GroundTruthParams | None = None, *,
+    vocabulary: dict[str, list[str | int]] | None = None,
+) -> ConvertedTrial:
+    """Read, synchronise and label one robot recording.
+
+    Raises:
+        RecordingError (and subclasses), MetadataError, GroundTruthError.
+    """
+    params = params or GroundTruthParams()
+    timings: dict[str, float] = {}
+    start = time.perf_counter()
+    recording = open_recording(path)
+    meta = trial_meta_of(recording, vocabulary)
+    timings["decode"] = time.perf_counter() - start
+    _check_sizes(recording, calibration)
+    sync = synchronise(recording)
+    color = recording.color.frames[sync.color]
+    depth = recording.depth.frames[sync.depth]
+    counts = recording.thermal.frames[sync.thermal]
+    timings["sync"] = time.perf_counter() - start - timings["decode"]
+    gt = ground_truth(_inputs(meta, calibration, depth, counts), params, where=f"trial {meta.trial_id!r}")
+    timings.update({f"groundtruth.{k}": v for k, v in gt.timings_s.items()})
+    quality = sync.quality.model_copy(update={"valid_fraction": float(gt.valid.mean()), "onset_frame": gt.onset})
+    provenance = Provenance(
+        uwlpd_version=__version__, created=dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        inputs=digest_inputs(path), calibration_id=calibration.calibration_id,
+        groundtruth=params.model_dump(mode="json"), steps=_steps(params),
+    )
+    meta = meta.model_copy(update={"calibration_id": calibration.calibration_id, "provenance": provenance,
+                                   "quality": quality})
+    arrays = {"time_ns": sync.time_ns, "color": color, "depth": depth, "thermal": counts,
+              "labels/liquid": gt.liquid, "labels/valid": np.broadcast_to(gt.valid, gt.liquid.shape)}
+    return ConvertedTrial(meta, arrays, timings)
+
+
+def _check_sizes(recording: Recording, calibration: CalibrationMeta) -> None:
+    color = [recording.color.frames.shape[2], recording.color.frames.shape[1]]
+    thermal = [recording.thermal.frames.shape[2], recording.thermal.frames.shape[1]]
+    if color != calibration.color_size or thermal != calibration.thermal_size:
+        raise CalibrationError(
+            f"{recording.path}: color {color[0]}x{color[1]} and thermal {thermal[0]}x{thermal[1]} do not match "
+            f"calibration {calibration.calibration_id!r} (color {calibration.color_size[0]}x{calibration.color_size[1]}, "
+            f"thermal {calibration.thermal_size[0]}x{calibration.thermal_size[1]})"
+        )
+
+
+def _inputs(meta: RobotTrialMeta, calibration: CalibrationMeta, depth: np.ndarray, counts: np.ndarray) -> GroundTruthInputs:
+    camera: CameraModel = meta.color_camera  # type: ignore[assignment]
+    thermal_c = counts.astype(np.float32) * np.float32(THERMAL_SCALE_FACTOR) + np.float32(THERMAL_ADD_OFFSET)
+    return GroundTruthInputs(
+        depth_mm=depth, thermal_c=thermal_c, affine=np.asarray(calibration.affine), camera=camera,
+        moving_target=meta.variables.motion == "high", onset_frame=meta.onset_frame, near_m=meta.near_m,
+    )
+
+
+def _steps(params: GroundTruthParams) -> list[str]:
+    on = {"table": params.use_table, "depth_filter": params.use_depth_filter}
+    return [s for s in GROUND_TRUTH_STEPS if on.get(s, True)]

@@ -1,0 +1,77 @@
+"""Folder captures: ``color/``, ``depth/``, ``thermal/`` image files and ``timestamps.csv``.
+
+``timestamps.csv`` has a header and one row ``stream,index,stamp_ns,path`` per frame, ``path``
+relative to the folder. Color is png or jpg (8-bit, stored BGR by image writers), depth a
+16-bit png in millimetres, thermal a 16-bit tiff or png.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+from collections import defaultdict
+from collections.abc import Mapping
+
+import cv2
+import numpy as np
+
+from uwlpd.errors import CorruptRecordingError, NoImageStreamsError, RecordingError
+from uwlpd.recordings.base import ROLES, ImageStream, Recording, read_sidecar, sort_by_stamp, stack_frames
+from uwlpd.recordings.images import convert
+
+TIMESTAMPS = "timestamps.csv"
+FIELDS = ["stream", "index", "stamp_ns", "path"]
+
+
+def is_folder_capture(path: str) -> bool:
+    """Whether ``path`` is a folder capture (a directory with ``timestamps.csv``)."""
+    return os.path.isdir(path) and os.path.isfile(os.path.join(path, TIMESTAMPS))
+
+
+def read_folder(path: str, overrides: Mapping[str, str | None]) -> Recording:
+    """Read a folder capture; ``overrides`` may rename the streams (``{"color": "rgb"}``)."""
+    rows = _rows(path)
+    if not rows:
+        raise NoImageStreamsError(f"{path}: {TIMESTAMPS} lists no frames")
+    streams = {}
+    for role in ROLES:
+        name = overrides.get(role) or role
+        entries = rows.get(name)
+        if not entries:
+            raise RecordingError(
+                f"{path}: no frames of stream {name!r} in {TIMESTAMPS}; streams: {', '.join(sorted(rows))}"
+            )
+        streams[role] = _read_stream(path, role, name, entries)
+    return Recording(path, "folder", streams, {}, read_sidecar(path))
+
+
+def _rows(path: str) -> dict[str, list[tuple[int, str]]]:
+    table = os.path.join(path, TIMESTAMPS)
+    out: dict[str, list[tuple[int, str]]] = defaultdict(list)
+    with open(table, encoding="utf-8", newline="") as fh:
+        reader = csv.DictReader(fh)
+        if reader.fieldnames is None or any(f not in reader.fieldnames for f in FIELDS):
+            raise CorruptRecordingError(f"{table}: expected the columns {','.join(FIELDS)}")
+        for line, row in enumerate(reader, start=2):
+            try:
+                out[row["stream"]].append((int(row["stamp_ns"]), row["path"]))
+            except (TypeError, ValueError):
+                raise CorruptRecordingError(f"{table} line {line}: stamp_ns {row['stamp_ns']!r} is not an integer") from None
+    return out
+
+
+def _read_stream(root: str, role: str, name: str, entries: list[tuple[int, str]]) -> ImageStream:
+    frames = []
+    for _stamp, rel in entries:
+        full = os.path.normpath(os.path.join(root, rel))
+        if not full.startswith(os.path.normpath(root) + os.sep):
+            raise CorruptRecordingError(f"{root}/{TIMESTAMPS}: path {rel!r} leaves the capture folder")
+        image = cv2.imread(full, cv2.IMREAD_UNCHANGED)
+        if image is None:
+            raise CorruptRecordingError(f"{full}: missing or not a readable image")
+        if image.ndim == 3:
+            image = cv2.cvtColor(image, cv2.COLOR_BGRA2RGB if image.shape[2] == 4 else cv2.COLOR_BGR2RGB)
+        frames.append(convert(role, np.asarray(image), "rgb8"))
+    stamps, ordered = sort_by_stamp([s for s, _ in entries], frames)
+    ext = os.path.splitext(entries[0][1])[1].lstrip(".")
+    return ImageStream(role, name, ext, stamps, stack_frames(ordered, f"{root} stream {name}"))

@@ -1,0 +1,538 @@
+"""Direct reads and writes of Zarr v3 shards on a local file system.
+
+zarr-python spends most of a single-frame read in its generic machinery (async tasks, index
+decoding, selection bookkeeping), not in I/O or decompression. For the one layout that uwlpd
+writes, a frame is one inner chunk of one shard file, so it can be read with a few system
+calls: open the shard, read its index (cached), ``pread`` the chunk and decode it straight
+into the output array. The same module encodes whole shards, so writers can produce shard
+files in parallel without zarr's per-chunk overhead.
+
+Everything here reads and writes standard Zarr v3: the ``sharding_indexed`` codec with its
+index at the end of the shard (``bytes`` + ``crc32c``), inner codecs ``bytes`` and optionally
+one ``blosc`` or ``zstd`` codec. Any other array (other codecs, remote stores, chunks that
+split a frame) makes :func:`shard_layout` return ``None`` and callers use zarr itself.
+
+Shard file layout (little-endian)::
+
+    chunk bytes ... | index: uint64 (offset, nbytes) per inner chunk, C order | crc32c (4 B)
+
+An inner chunk that was never written has offset and nbytes ``2**64 - 1`` and reads as the
+fill value; a missing shard file reads as all fill value.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import threading
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import google_crc32c
+import numcodecs
+import numpy as np
+import zarr
+from zarr.codecs import (
+    BloscCodec,
+    BytesCodec,
+    Crc32cCodec,
+    ShardingCodec,
+    ShardingCodecIndexLocation,
+    ZstdCodec,
+)
+from zarr.storage import LocalStore
+
+from uwlpd.errors import LayoutError
+
+EMPTY = 2**64 - 1
+"""Offset and length of an inner chunk that is not stored."""
+
+INDEX_CACHE_SIZE = 4096
+"""Parsed shard indexes kept per process (one entry is a few hundred bytes)."""
+
+BLOSC_HEADER = 16
+BLOSC_MEMCPYED = 0x02
+"""Blosc header size and the flag of a buffer stored as a plain copy."""
+
+_CRC_NBYTES = 4
+_IOV_MAX = 1024
+
+
+class ChunkCodec(Protocol):
+    """Bytes <-> one inner chunk, for the codecs this module understands."""
+
+    def encode(self, chunk: np.ndarray) -> Any:
+        """The stored bytes of a C-contiguous ``chunk`` (any buffer)."""
+
+    def decode_into(self, data: memoryview, out: np.ndarray) -> None:
+        """Decode stored ``data`` into the C-contiguous ``out``; raise ``ValueError`` on a size mismatch."""
+
+
+class RawCodec:
+    """Inner codecs ``bytes`` only: the chunk is stored as its little-endian bytes."""
+
+    def encode(self, chunk: np.ndarray) -> Any:
+        return chunk.data.cast("B")
+
+    def decode_into(self, data: memoryview, out: np.ndarray) -> None:
+        if len(data) != out.nbytes:
+            raise ValueError(f"stored chunk has {len(data)} bytes, expected {out.nbytes}")
+        out.data.cast("B")[:] = data
+
+
+class BloscChunkCodec:
+    """Inner codecs ``bytes`` + ``blosc`` (numcodecs' contextual, thread-safe API)."""
+
+    def __init__(self, codec: BloscCodec) -> None:
+        shuffle = {"noshuffle": 0, "shuffle": 1, "bitshuffle": 2}[codec.shuffle.value]
+        self._blosc = numcodecs.Blosc(cname=codec.cname.value, clevel=codec.clevel, shuffle=shuffle,
+                                      blocksize=codec.blocksize, typesize=codec.typesize)
+
+    def encode(self, chunk: np.ndarray) -> Any:
+        return self._blosc.encode(chunk)
+
+    def decode_into(self, data: memoryview, out: np.ndarray) -> None:
+        nbytes = int.from_bytes(data[4:8], "little") if len(data) >= BLOSC_HEADER else -1
+        if nbytes != out.nbytes:
+            raise ValueError(f"blosc chunk holds {nbytes} bytes, expected {out.nbytes}")
+        self._blosc.decode(data, out=out)
+
+    def read_stored_copy(self, fd: int, offset: int, nbytes: int, out: np.ndarray) -> bool:
+        """Read a chunk that blosc stored as a plain copy straight into ``out``.
+
+        Blosc keeps an incompressible buffer as its 16-byte header followed by the bytes
+        unchanged (flag ``BLOSC_MEMCPYED``), so such a chunk needs no second copy: one
+        ``preadv`` fills the header and ``out``.
+
+        Returns:
+            Whether the chunk was such a copy; if not, ``out`` is undefined and the caller
+            decodes the chunk normally.
+        """
+        if nbytes != out.nbytes + BLOSC_HEADER:
+            return False
+        header = bytearray(BLOSC_HEADER)
+        if os.preadv(fd, [header, out.data.cast("B")], offset) != nbytes:
+            return False
+        stored = int.from_bytes(header[4:8], "little")
+        compressed = int.from_bytes(header[12:16], "little")
+        return bool(header[2] & BLOSC_MEMCPYED) and stored == out.nbytes and compressed == nbytes
+
+
+class ZstdChunkCodec:
+    """Inner codecs ``bytes`` + ``zstd``."""
+
+    def __init__(self, codec: ZstdCodec) -> None:
+        self._zstd = numcodecs.Zstd(level=codec.level, checksum=codec.checksum)
+
+    def encode(self, chunk: np.ndarray) -> Any:
+        return self._zstd.encode(chunk)
+
+    def decode_into(self, data: memoryview, out: np.ndarray) -> None:
+        nbytes = zstd_content_size(data)
+        if nbytes is None:
+            decoded = self._zstd.decode(data)
+            RawCodec().decode_into(memoryview(decoded).cast("B"), out)
+            return
+        if nbytes != out.nbytes:
+            raise ValueError(f"zstd frame holds {nbytes} bytes, expected {out.nbytes}")
+        self._zstd.decode(data, out=out)
+
+
+def zstd_content_size(data: memoryview) -> int | None:
+    """The decompressed size in the header of a zstd frame, ``None`` if it is not recorded.
+
+    Raises:
+        ValueError: ``data`` does not start with a zstd frame.
+    """
+    if len(data) < 6 or bytes(data[:4]) != b"\x28\xb5\x2f\xfd":
+        raise ValueError("not a zstd frame")
+    descriptor = data[4]
+    fcs_flag, single_segment, dict_flag = descriptor >> 6, (descriptor >> 5) & 1, descriptor & 3
+    pos = 5 + (0 if single_segment else 1) + (0, 1, 2, 4)[dict_flag]
+    size = (1 if single_segment else 0, 2, 4, 8)[fcs_flag]
+    if size == 0:
+        return None
+    value = int.from_bytes(data[pos:pos + size], "little")
+    return value + 256 if size == 2 else value
+
+
+@dataclass(frozen=True)
+class ShardLayout:
+    """Where and how the frames of one local sharded Zarr v3 array are stored.
+
+    Axis 0 is the frame axis; a shard holds ``shard_frames`` frames, an inner chunk
+    ``chunk_frames`` frames and the whole extent of every other axis.
+
+    Attributes:
+        directory: the array's directory (holds ``zarr.json``).
+        shape: array shape.
+        dtype: array dtype (native little-endian or single-byte).
+        fill_value: 0-d array of ``dtype``; what unwritten chunks read as.
+        shard_frames: frames per shard.
+        chunk_frames: frames per inner chunk.
+        codec: encodes and decodes one inner chunk.
+        chunk_key: shard number -> key of its file relative to ``directory`` (``c/3/0/0``).
+    """
+
+    directory: str
+    shape: tuple[int, ...]
+    dtype: np.dtype[Any]
+    fill_value: np.ndarray
+    shard_frames: int
+    chunk_frames: int
+    codec: ChunkCodec
+    chunk_key: Callable[[int], str]
+
+    @property
+    def chunk_shape(self) -> tuple[int, ...]:
+        """Shape of one inner chunk."""
+        return (self.chunk_frames, *self.shape[1:])
+
+    @property
+    def chunks_per_shard(self) -> int:
+        """Inner chunks per shard (along the frame axis; one along every other)."""
+        return self.shard_frames // self.chunk_frames
+
+    @property
+    def index_nbytes(self) -> int:
+        """Size of a shard's index including its crc32c."""
+        return 16 * self.chunks_per_shard + _CRC_NBYTES
+
+    @property
+    def num_shards(self) -> int:
+        """Number of shards along the frame axis."""
+        return -(-self.shape[0] // self.shard_frames)
+
+    def shard_path(self, shard: int) -> str:
+        """File of shard number ``shard``."""
+        return os.path.join(self.directory, self.chunk_key(shard))
+
+
+def shard_layout(array: zarr.Array[Any]) -> ShardLayout | None:
+    """The :class:`ShardLayout` of ``array``, or ``None`` when the direct path does not apply.
+
+    It applies to a Zarr v3 array in a :class:`~zarr.storage.LocalStore` whose only codec is
+    ``sharding_indexed`` with the index at the end (``bytes`` little-endian + ``crc32c``),
+    inner codecs ``bytes`` (+ one ``blosc`` or ``zstd``), a numeric dtype, and chunks and shards
+    that span every axis but the first.
+    """
+    meta = array.metadata
+    store = array.store
+    if meta.zarr_format != 3 or not isinstance(store, LocalStore) or len(meta.codecs) != 1:
+        return None
+    sharding = meta.codecs[0]
+    dtype = np.dtype(array.dtype)
+    if not isinstance(sharding, ShardingCodec) or not _plain_dtype(dtype):
+        return None
+    shard_shape = tuple(getattr(meta.chunk_grid, "chunk_shape", ()))
+    chunk_shape = tuple(sharding.chunk_shape)
+    shape = tuple(array.shape)
+    if not shape or len(shard_shape) != len(shape) or len(chunk_shape) != len(shape):
+        return None
+    if shard_shape[1:] != shape[1:] or chunk_shape[1:] != shape[1:] or shard_shape[0] % chunk_shape[0]:
+        return None
+    if sharding.index_location != ShardingCodecIndexLocation.end or not _plain_index(sharding):
+        return None
+    codec = _chunk_codec(sharding.codecs, dtype)
+    if codec is None:
+        return None
+    encoding = meta.chunk_key_encoding
+    zeros = (0,) * (len(shape) - 1)
+    return ShardLayout(
+        directory=os.path.join(str(store.root), array.path),
+        shape=shape,
+        dtype=dtype,
+        fill_value=np.array(meta.fill_value, dtype=dtype),
+        shard_frames=int(shard_shape[0]),
+        chunk_frames=int(chunk_shape[0]),
+        codec=codec,
+        chunk_key=lambda shard: encoding.encode_chunk_key((shard, *zeros)),
+    )
+
+
+def _plain_dtype(dtype: np.dtype[Any]) -> bool:
+    native = dtype.itemsize == 1 or dtype.byteorder in ("<", "=" if sys.byteorder == "little" else "<")
+    return dtype.kind in "biufc" and native and not dtype.fields and not dtype.subdtype
+
+
+def _little_bytes(codec: object) -> bool:
+    return isinstance(codec, BytesCodec) and (codec.endian is None or codec.endian.value == "little")
+
+
+def _plain_index(sharding: ShardingCodec) -> bool:
+    index = sharding.index_codecs
+    return len(index) == 2 and _little_bytes(index[0]) and isinstance(index[1], Crc32cCodec)
+
+
+def _chunk_codec(codecs: Sequence[object], dtype: np.dtype[Any]) -> ChunkCodec | None:
+    if not codecs or not _little_bytes(codecs[0]) or len(codecs) > 2:
+        return None
+    if dtype.itemsize > 1 and getattr(codecs[0], "endian", None) is None:
+        return None
+    if len(codecs) == 1:
+        return RawCodec()
+    compressor = codecs[1]
+    if isinstance(compressor, BloscCodec):
+        return BloscChunkCodec(compressor)
+    if isinstance(compressor, ZstdCodec):
+        return ZstdChunkCodec(compressor)
+    return None
+
+
+# --- reading -------------------------------------------------------------------------------
+
+_index_cache: dict[tuple[str, int, int, int], list[tuple[int, int] | None]] = {}
+_index_lock = threading.Lock()
+_scratch = threading.local()
+
+
+def clear_index_cache() -> None:
+    """Forget every cached shard index."""
+    with _index_lock:
+        _index_cache.clear()
+
+
+def _corrupt(path: str, what: str) -> LayoutError:
+    return LayoutError(f"shard {path} is damaged: {what}; re-write the trial or restore the file")
+
+
+def shard_index(layout: ShardLayout, fd: int, path: str) -> list[tuple[int, int] | None]:
+    """``(offset, nbytes)`` of each inner chunk of the open shard ``fd`` (``None``: not stored).
+
+    Parsed indexes are cached by ``(path, inode, mtime_ns, size)``, so a replaced file is
+    read afresh; the index's crc32c is checked whenever it is parsed.
+
+    Raises:
+        LayoutError: the file is too short, the checksum does not match, or an entry points
+            outside the file.
+    """
+    st = os.fstat(fd)
+    key = (path, st.st_ino, st.st_mtime_ns, st.st_size)
+    cached = _index_cache.get(key)
+    if cached is not None:
+        return cached
+    size = layout.index_nbytes
+    data_end = st.st_size - size
+    raw = os.pread(fd, size, data_end) if data_end >= 0 else b""
+    if len(raw) != size:
+        raise _corrupt(path, f"{st.st_size} bytes cannot hold a {size}-byte shard index")
+    stored_crc = int.from_bytes(raw[-_CRC_NBYTES:], "little")
+    if google_crc32c.value(raw[:-_CRC_NBYTES]) != stored_crc:
+        raise _corrupt(path, "the crc32c of its index does not match")
+    pairs = np.frombuffer(raw, dtype="<u8", count=2 * layout.chunks_per_shard).reshape(-1, 2).tolist()
+    entries: list[tuple[int, int] | None] = []
+    for offset, nbytes in pairs:
+        if offset == EMPTY and nbytes == EMPTY:
+            entries.append(None)
+        elif offset + nbytes > data_end:
+            raise _corrupt(path, f"a chunk at {offset}+{nbytes} lies outside its {data_end} data bytes")
+        else:
+            entries.append((offset, nbytes))
+    with _index_lock:
+        if len(_index_cache) >= INDEX_CACHE_SIZE:
+            _index_cache.pop(next(iter(_index_cache)))
+        _index_cache[key] = entries
+    return entries
+
+
+def _buffer(nbytes: int) -> memoryview:
+    buf: bytearray | None = getattr(_scratch, "buf", None)
+    if buf is None or len(buf) < nbytes:
+        buf = bytearray(max(nbytes, 1 << 16))
+        _scratch.buf = buf
+    return memoryview(buf)[:nbytes]
+
+
+def read_frames(layout: ShardLayout, frames: range) -> np.ndarray:
+    """Frames ``frames`` (a range of valid, non-negative indices with a positive step).
+
+    Returns:
+        Array of shape ``(len(frames), *shape[1:])`` and the layout's dtype.
+
+    Raises:
+        LayoutError: a shard file is damaged.
+    """
+    out = np.empty((len(frames), *layout.shape[1:]), dtype=layout.dtype)
+    pos = 0
+    while pos < len(frames):
+        shard = frames[pos] // layout.shard_frames
+        end = pos
+        while end < len(frames) and frames[end] // layout.shard_frames == shard:
+            end += 1
+        _read_from_shard(layout, shard, frames[pos:end], out[pos:end])
+        pos = end
+    return out
+
+
+def read_frame(layout: ShardLayout, frame: int) -> np.ndarray:
+    """One frame (a valid, non-negative index): array of shape ``shape[1:]``."""
+    return read_frames(layout, range(frame, frame + 1)).reshape(layout.shape[1:])
+
+
+def _read_from_shard(layout: ShardLayout, shard: int, frames: range, out: np.ndarray) -> None:
+    path = layout.shard_path(shard)
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except FileNotFoundError:
+        out[...] = layout.fill_value
+        return
+    try:
+        index = shard_index(layout, fd, path)
+        first = shard * layout.shard_frames
+        rows = [divmod(f - first, layout.chunk_frames) for f in frames]
+        if layout.chunk_frames == 1 and isinstance(layout.codec, RawCodec):
+            _read_raw(layout, fd, path, [index[j] for j, _ in rows], out)
+            return
+        if layout.chunk_frames == 1:
+            _read_frame_chunks(layout, fd, path, index, [j for j, _ in rows], out)
+            return
+        data = _read_chunks(fd, path, index, sorted({j for j, _ in rows}))
+        chunk = np.empty(layout.chunk_shape, dtype=layout.dtype)
+        decoded = -1
+        for k, (j, r) in enumerate(rows):
+            if j != decoded:
+                _decode_chunk(layout, path, data.get(j), chunk)
+                decoded = j
+            out[k] = chunk[r]
+    finally:
+        os.close(fd)
+
+
+def _read_raw(
+    layout: ShardLayout, fd: int, path: str, spans: list[tuple[int, int] | None], out: np.ndarray
+) -> None:
+    """Uncompressed one-frame chunks: ``preadv`` straight into ``out``, one call per file run."""
+    frame_nbytes = out[:1].nbytes
+    k = 0
+    while k < len(spans):
+        span = spans[k]
+        if span is None:
+            out[k] = layout.fill_value
+            k += 1
+            continue
+        start, end = span[0], k
+        while end < len(spans) and end - k < _IOV_MAX and (s := spans[end]) is not None:
+            if s[1] != frame_nbytes:
+                raise _corrupt(path, f"a chunk has {s[1]} bytes, expected {frame_nbytes}")
+            if s[0] != start + (end - k) * frame_nbytes:
+                break
+            end += 1
+        views = [out[i:i + 1].data.cast("B") for i in range(k, end)]
+        if os.preadv(fd, views, start) != (end - k) * frame_nbytes:
+            raise _corrupt(path, "it ends before its last chunk")
+        k = end
+
+
+def _read_frame_chunks(
+    layout: ShardLayout, fd: int, path: str, index: list[tuple[int, int] | None], chunks: list[int],
+    out: np.ndarray,
+) -> None:
+    """One-frame chunks ``chunks`` of a compressed shard into ``out`` (one frame each)."""
+    codec = layout.codec
+    pending: list[tuple[int, int]] = []
+    for k, j in enumerate(chunks):
+        span = index[j]
+        if span is None:
+            out[k] = layout.fill_value
+        elif not (isinstance(codec, BloscChunkCodec) and codec.read_stored_copy(fd, *span, out[k:k + 1])):
+            pending.append((k, j))
+    if pending:
+        data = _read_chunks(fd, path, index, sorted({j for _, j in pending}))
+        for k, j in pending:
+            _decode_chunk(layout, path, data.get(j), out[k:k + 1])
+
+
+def _decode_chunk(layout: ShardLayout, path: str, data: memoryview | None, out: np.ndarray) -> None:
+    if data is None:
+        out[...] = layout.fill_value
+        return
+    try:
+        layout.codec.decode_into(data, out)
+    except (ValueError, RuntimeError) as exc:
+        raise _corrupt(path, f"a chunk does not decode ({exc})") from None
+
+
+def _read_chunks(
+    fd: int, path: str, index: list[tuple[int, int] | None], chunks: list[int]
+) -> dict[int, memoryview]:
+    """Stored bytes of the stored ones among ``chunks``; close chunks come in one read."""
+    spans = {j: span for j in chunks if (span := index[j]) is not None}
+    if not spans:
+        return {}
+    lo = min(offset for offset, _ in spans.values())
+    hi = max(offset + nbytes for offset, nbytes in spans.values())
+    if hi - lo <= 2 * sum(nbytes for _, nbytes in spans.values()):
+        buf = _buffer(hi - lo)
+        if os.preadv(fd, [buf], lo) != hi - lo:
+            raise _corrupt(path, "it ends before its last chunk")
+        return {j: buf[offset - lo:offset - lo + nbytes] for j, (offset, nbytes) in spans.items()}
+    out: dict[int, memoryview] = {}
+    for j, (offset, nbytes) in spans.items():
+        raw = os.pread(fd, nbytes, offset)
+        if len(raw) != nbytes:
+            raise _corrupt(path, "it ends before its last chunk")
+        out[j] = memoryview(raw)
+    return out
+
+
+# --- writing -------------------------------------------------------------------------------
+
+
+def encode_shard(layout: ShardLayout, block: np.ndarray) -> list[Any]:
+    """The bytes of one shard holding ``block``, as a list of buffers to write in order.
+
+    Args:
+        layout: the array's layout.
+        block: the shard's frames, ``(n, *shape[1:])`` with ``1 <= n <= shard_frames``,
+            C-contiguous, the layout's dtype. Fewer frames than a shard (the array's last
+            shard) leave the chunks past them unstored; a partial chunk is padded with the
+            fill value to full size, as zarr stores it.
+
+    Returns:
+        Chunk bytes in chunk order followed by the index and its crc32c.
+    """
+    index = np.full((layout.chunks_per_shard, 2), EMPTY, dtype="<u8")
+    parts: list[Any] = []
+    offset = 0
+    for j in range(-(-len(block) // layout.chunk_frames)):
+        chunk = block[j * layout.chunk_frames:(j + 1) * layout.chunk_frames]
+        if len(chunk) < layout.chunk_frames:
+            padded = np.empty(layout.chunk_shape, dtype=layout.dtype)
+            padded[...] = layout.fill_value
+            padded[:len(chunk)] = chunk
+            chunk = padded
+        data = layout.codec.encode(np.ascontiguousarray(chunk))
+        nbytes = memoryview(data).nbytes
+        index[j] = (offset, nbytes)
+        parts.append(data)
+        offset += nbytes
+    raw = index.tobytes()
+    parts.append(raw + google_crc32c.value(raw).to_bytes(_CRC_NBYTES, "little"))
+    return parts
+
+
+def write_shard(layout: ShardLayout, shard: int, block: np.ndarray) -> None:
+    """Encode ``block`` (see :func:`encode_shard`) and write it as shard number ``shard``.
+
+    The file is written in place: callers make it visible atomically by writing into a
+    directory that is renamed into view when complete.
+    """
+    parts = encode_shard(layout, block)
+    path = layout.shard_path(shard)
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o666)
+    try:
+        _write_all(fd, [memoryview(p).cast("B") for p in parts])
+    finally:
+        os.close(fd)
+
+
+def _write_all(fd: int, views: list[memoryview]) -> None:
+    while views:
+        written = os.writev(fd, views[:_IOV_MAX])
+        while views and written >= len(views[0]):
+            written -= len(views[0])
+            views.pop(0)
+        if written:
+            views[0] = views[0][written:]
