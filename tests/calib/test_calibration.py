@@ -1,0 +1,145 @@
+"""Calibration: the SVD affine, corner correspondence, synthetic boards with known truth, real photos."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from uwlpd.calib.calibrate import CalibrationParams, calibrate, calibrate_path, load_calibration, save_calibration
+from uwlpd.calib.detect import orient_like
+from uwlpd.calib.fit import apply_affine, fit_affine, fit_frames, rmse
+from uwlpd.calib.sources import BoardFrame, frames_from_folder
+from uwlpd.cli.main import cli
+from uwlpd.errors import CalibrationError
+from uwlpd.meta.calibration import BoardSpec
+from uwlpd.synth.calibration import CalibrationParams as BoardRecording
+from uwlpd.synth.calibration import write_calibration_recording
+from uwlpd.synth.truth import load_truth
+
+AFFINE = np.array([[0.9, -0.05, 12.0], [0.04, 0.95, -7.5]])
+
+
+def grid(cols: int = 9, rows: int = 6, step: float = 20.0, origin: tuple[float, float] = (50.0, 40.0)) -> np.ndarray:
+    ys, xs = np.mgrid[0:rows, 0:cols]
+    return np.stack([origin[0] + xs * step, origin[1] + ys * step], -1).reshape(-1, 2).astype(float)
+
+
+def test_fit_affine_exact() -> None:
+    pt = grid()
+    fitted = fit_affine(pt, apply_affine(AFFINE, pt))
+    np.testing.assert_allclose(fitted, AFFINE, atol=1e-9)
+    assert rmse(fitted, pt, apply_affine(AFFINE, pt)) < 1e-9
+
+
+def test_fit_affine_rejects_collinear_points() -> None:
+    line = np.stack([np.arange(10.0), 2 * np.arange(10.0)], -1)
+    with pytest.raises(CalibrationError, match="collinear"):
+        fit_affine(line, line)
+
+
+def test_outlier_frame_is_rejected() -> None:
+    rng = np.random.default_rng(0)
+    frames = {}
+    for i in range(6):
+        pt = grid(origin=(30.0 + 10 * i, 20.0 + 5 * i))
+        pc = apply_affine(AFFINE, pt) + rng.normal(0, 0.1, pt.shape)
+        frames[f"f{i}"] = (pt, pc)
+    pt, pc = frames["f3"]
+    frames["f3"] = (pt, pc + np.array([6.0, -4.0]))  # a frame whose thermal image lags
+    fit = fit_frames(frames)
+    assert fit.rejected == ["f3"] and "f3" not in fit.used
+    assert fit.rmse_px < 0.2 and fit.frame_rmse_px["f3"] > 5
+    probe = grid(origin=(0.0, 0.0), step=40.0)
+    np.testing.assert_allclose(apply_affine(fit.affine, probe), apply_affine(AFFINE, probe), atol=0.1)
+
+
+@pytest.mark.parametrize(("flip_rows", "flip_cols"), [(False, False), (True, False), (False, True), (True, True)])
+def test_corner_order_made_to_correspond(flip_rows: bool, flip_cols: bool) -> None:
+    board = BoardSpec(cols=9, rows=6)
+    color = grid()
+    thermal = apply_affine(np.array([[1.1, 0.02, -5.0], [-0.01, 1.08, 3.0]]), color).reshape(6, 9, 2)
+    scrambled = thermal[::-1] if flip_rows else thermal
+    scrambled = scrambled[:, ::-1] if flip_cols else scrambled
+    np.testing.assert_allclose(orient_like(scrambled.reshape(-1, 2), color, board), thermal.reshape(-1, 2))
+
+
+@pytest.fixture(scope="module")
+def board_recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("board")
+    return write_calibration_recording(out, BoardRecording(poses=5, frames_per_pose=2, gap_frames=1, scale=0.5))
+
+
+def test_synthetic_board_recovers_true_affine(board_recording: Path) -> None:
+    result = calibrate_path(str(board_recording))
+    truth = load_truth(board_recording / "truth.npz")
+    assert result.meta.rmse_px <= 0.5
+    assert len(result.frames_without_board) >= 3  # gap frames with the board out of view
+    fitted = np.asarray(result.meta.affine)
+    # at the detected corners (the board's depth) the fitted map is the true one within 0.5 px RMS
+    assert rmse(fitted, result.points_thermal, apply_affine(truth.affine_thermal_to_color, result.points_thermal)) <= 0.5
+    # and so it is over the whole thermal image (a 9x9 grid of points, extrapolating past the board)
+    w, h = result.meta.thermal_size
+    probe = np.stack(np.meshgrid(np.linspace(0, w, 9), np.linspace(0, h, 9)), -1).reshape(-1, 2)
+    assert rmse(fitted, probe, apply_affine(truth.affine_thermal_to_color, probe)) <= 0.5
+
+
+def test_save_and_load(board_recording: Path, tmp_path: Path) -> None:
+    result = calibrate_path(str(board_recording))
+    written = save_calibration(result, str(tmp_path / "calib.json"))
+    assert [Path(p).name for p in written] == ["calib.json", "calib.points.npz"]
+    meta, pc, pt = load_calibration(written[0])
+    assert meta == result.meta and pc is not None and pt is not None
+    np.testing.assert_array_equal(pc, result.points_color)
+    assert json.loads(Path(written[0]).read_text())["calibration_id"] == result.meta.calibration_id
+
+
+def test_too_few_boards_names_the_frames() -> None:
+    blank = np.full((120, 160), 128, np.uint8)
+    frames = [BoardFrame(f"frame_{i:04d}", blank, blank.astype(np.uint16)) for i in range(4)]
+    with pytest.raises(CalibrationError, match=r"found in both cameras in 0 of 4 frames \(none\); at least 3"):
+        calibrate(frames, CalibrationParams(), source="empty.mcap")
+
+
+def test_fit_worse_than_limit_is_an_error(board_recording: Path) -> None:
+    with pytest.raises(CalibrationError, match="above the limit of 0.01 px"):
+        calibrate_path(str(board_recording), CalibrationParams(max_rmse_px=0.01))
+
+
+def test_real_stereo_photos(shared_data: Path) -> None:
+    """Left plays color and right thermal: the corners correspond, the RMSE is bounded.
+
+    A single affine is exact at one depth only. The board moves in depth between these views:
+    the mean left-right disparity of a view ranges over ~115-175 px, so one affine cannot fit
+    every view, and the RMSE is dominated by that spread (its standard deviation is ~17 px),
+    with lens distortion (k1 = -0.27 in left_intrinsics.yml) adding a few px within a view.
+    We require RMSE < 30 px. A wrong correspondence (grid reversed) would put corners a board
+    width apart (~300 px), an RMSE above 100 px.
+    """
+    folder = shared_data / "opencv-stereo-chessboard"
+    result = calibrate_path(str(folder), CalibrationParams(max_rmse_px=30.0))
+    assert len(result.frames_with_board) == 13
+    assert np.isfinite(result.meta.rmse_px) and result.meta.rmse_px < 30.0
+    per_view = len(result.points_color) // len(result.fit.used)
+    for k in range(len(result.fit.used)):
+        pc = result.points_color[k * per_view:(k + 1) * per_view]
+        pt = result.points_thermal[k * per_view:(k + 1) * per_view]
+        view = fit_affine(pt, pc)
+        assert rmse(view, pt, pc) < 8.0  # each view alone: a near-exact affine, so the order corresponds
+        assert np.linalg.det(view[:, :2]) > 0.8  # no flip between the cameras
+        disparity = pc[:, 0] - pt[:, 0]
+        assert (disparity > 80).all()  # every corner is right of its partner, as a stereo pair sees it
+    names = [f.name for f in frames_from_folder(str(folder))]
+    assert names == ["01", "02", "03", "04", "05", "06", "07", "08", "09", "11", "12", "13", "14"]
+
+
+def test_cli_calibrate(board_recording: Path, tmp_path: Path) -> None:
+    out = tmp_path / "calib.json"
+    result = CliRunner().invoke(cli, ["calibrate", str(board_recording), "-o", str(out)])
+    assert result.exit_code == 0, result.output
+    assert "RMSE" in result.stdout and (tmp_path / "calib.overlay.png").stat().st_size > 1000
+    bad = CliRunner().invoke(cli, ["calibrate", str(board_recording), "-o", str(out), "--board", "7x7"])
+    assert bad.exit_code == 1 and "7x7 board was found in both cameras in 0" in bad.stderr

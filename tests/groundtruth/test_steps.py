@@ -1,0 +1,116 @@
+"""Each ground-truth step alone, on inputs small enough to work out by hand."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from uwlpd.errors import GroundTruthError
+from uwlpd.groundtruth import GroundTruthParams
+from uwlpd.groundtruth.depth_filter import depth_filter, near_mask
+from uwlpd.groundtruth.normalize import detect_onset, frame_ranges, normalize, threshold
+from uwlpd.groundtruth.table import backproject, fit_table_plane, height_above_plane, keep_region, on_table
+from uwlpd.meta import CameraModel
+
+
+def test_normalize_uses_onset_range_before_onset() -> None:
+    temps = np.array([[[20.0, 30.0]], [[20.0, 60.0]], [[30.0, 40.0]]], np.float32)  # (T=3, 1, 2)
+    valid = np.ones((1, 2), bool)
+    mins, maxs = frame_ranges(temps, valid)
+    np.testing.assert_array_equal(mins, [20, 20, 30])
+    np.testing.assert_array_equal(maxs, [30, 60, 40])
+    assert detect_onset(maxs, 50.0) == 1
+    out = normalize(temps, mins, maxs, onset=1)
+    # frame 0 uses frame 1's range [20, 60]: 30 -> 0.25; frame 2 its own [30, 40]: 40 -> 1
+    np.testing.assert_allclose(out[:, 0], [[0.0, 0.25], [0.0, 1.0], [0.0, 1.0]])
+    np.testing.assert_array_equal(threshold(out, 0.6)[:, 0], [[False, False], [False, True], [False, True]])
+
+
+def test_no_onset_means_no_liquid() -> None:
+    temps = np.random.default_rng(0).uniform(20, 30, (4, 3, 3)).astype(np.float32)
+    mins, maxs = frame_ranges(temps, np.ones((3, 3), bool))
+    assert detect_onset(maxs, 50.0) is None
+    assert not threshold(normalize(temps, mins, maxs, None)).any()
+
+
+def test_ranges_ignore_invalid_pixels() -> None:
+    temps = np.array([[[0.0, 25.0, 35.0]]], np.float32)
+    mins, maxs = frame_ranges(temps, np.array([[False, True, True]]))
+    assert (mins[0], maxs[0]) == (25.0, 35.0)
+
+
+def test_depth_filter() -> None:
+    depth = np.array([[0, 400, 600, 800]], np.uint16)
+    liquid = np.ones((1, 4), bool)
+    np.testing.assert_array_equal(near_mask(depth, 0.5), [[False, True, False, False]])
+    np.testing.assert_array_equal(depth_filter(liquid, depth, 0.7), [[True, False, False, True]])
+    assert depth_filter(liquid, depth, None) is liquid
+
+
+CAMERA = CameraModel(width=64, height=48, fx=60.0, fy=60.0, cx=31.5, cy=23.5)
+
+
+def tilted_table(distance_m: float = 0.8, tilt_deg: float = 30.0) -> tuple[np.ndarray, np.ndarray]:
+    """Depth (mm) of a plane through (0, 0, distance) with normal tilted about the x axis."""
+    t = np.radians(tilt_deg)
+    normal = np.array([0.0, -np.cos(t), -np.sin(t)])  # faces the camera, y is down
+    d = -normal @ np.array([0.0, 0.0, distance_m])
+    v, u = np.mgrid[0:48, 0:64]
+    rays = np.stack([(u - CAMERA.cx) / CAMERA.fx, (v - CAMERA.cy) / CAMERA.fy, np.ones_like(u, float)], -1)
+    z = -d / (rays @ normal)
+    return np.where(z > 0, np.round(z * 1000), 0).astype(np.uint16), np.append(normal, d)
+
+
+def test_plane_fit_and_height_on_a_known_plane() -> None:
+    depth, truth = tilted_table()
+    fit = fit_table_plane(depth, CAMERA, GroundTruthParams())
+    assert fit.inlier_fraction > 0.99
+    assert abs(fit.plane[:3] @ truth[:3]) > 0.9999 and fit.plane[3] > 0
+    height = height_above_plane(depth, CAMERA, fit.plane)
+    assert np.nanmax(np.abs(height)) < 0.002  # mm rounding only
+    box = depth.copy()
+    box[10:20, 30:40] -= 50  # 5 cm nearer along z: height = 0.05 * -(n . (u', v', 1))
+    height = height_above_plane(box, CAMERA, fit.plane)
+    v, u = np.mgrid[10:20, 30:40]
+    rays = np.stack([(u - CAMERA.cx) / CAMERA.fx, (v - CAMERA.cy) / CAMERA.fy, np.ones(u.shape)], -1)
+    np.testing.assert_allclose(height[10:20, 30:40], -0.05 * (rays @ truth[:3]), atol=0.002)
+    assert not on_table(height, 0.01)[10:20, 30:40].any() and on_table(height, 0.01)[30:40].all()
+
+
+def test_plane_fit_refuses_a_scene_without_a_plane() -> None:
+    rng = np.random.default_rng(1)
+    depth = rng.integers(300, 3000, (48, 64)).astype(np.uint16)
+    with pytest.raises(GroundTruthError, match="min_plane_inliers"):
+        fit_table_plane(depth, CAMERA, GroundTruthParams(), where="trial 'x'")
+    with pytest.raises(GroundTruthError, match="only 0 pixels have depth"):
+        fit_table_plane(np.zeros((48, 64), np.uint16), CAMERA, GroundTruthParams())
+
+
+def test_keep_region() -> None:
+    keep = keep_region((3, 2, 5, 4), (8, 10), margin_px=1)
+    expected = np.zeros((8, 10), bool)
+    expected[:6, 2:7] = True
+    np.testing.assert_array_equal(keep, expected)
+    assert not keep_region(None, (4, 4), 3).any()
+
+
+def test_plane_on_real_rgbd_frames(shared_data: Path) -> None:
+    """The dominant plane of real PrimeSense frames (a floor), checked against a numpy SVD fit."""
+    folder = shared_data / "rgbd-primesense"
+    camera = CameraModel(width=640, height=480, fx=525.0, fy=525.0, cx=319.5, cy=239.5)
+    for name in ("00000.png", "00004.png"):
+        depth = cv2.imread(str(folder / "depth" / name), cv2.IMREAD_UNCHANGED)
+        assert depth.dtype == np.uint16
+        fit = fit_table_plane(depth, camera, GroundTruthParams(min_plane_inliers=0.1))
+        points, _ = backproject(depth, camera)
+        distance = points @ fit.plane[:3] + fit.plane[3]
+        inliers = points[np.abs(distance) < GroundTruthParams().plane_distance_m]
+        assert 0.15 < fit.inlier_fraction < 0.5 and len(inliers) / len(points) > 0.2
+        centred = inliers - inliers.mean(axis=0)
+        normal = np.linalg.svd(centred, full_matrices=False)[2][-1]
+        angle = np.degrees(np.arccos(min(1.0, abs(float(normal @ fit.plane[:3])))))
+        assert angle < 0.5
+        assert abs(fit.plane[1]) > 0.99  # the floor: its normal is the camera's vertical

@@ -1,0 +1,122 @@
+"""Release fixtures: small generated datasets, built releases and a local S3 server (moto)."""
+
+from __future__ import annotations
+
+import logging
+import os
+import socket
+import uuid
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+import uwlpd
+from uwlpd.release import build_release
+
+from ..conftest import make_robot, make_sim
+
+PROVENANCE = {"uwlpd_version": "0.1.0", "created": "2026-01-01T00:00:00Z",
+              "groundtruth": {"threshold": 0.6, "onset_c": 35.0},
+              "steps": ["register", "normalize", "threshold"]}
+
+
+def robot(trial_id: str, seed: int, **variables: Any) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """A robot trial (meta as a dict with fixed provenance, arrays)."""
+    meta, arrays = make_robot(trial_id, seed=seed, frames=6, **variables)
+    data = meta.model_dump(mode="json")
+    data["provenance"] = PROVENANCE
+    return data, arrays
+
+
+def write_dataset(path: Path, trials: list[tuple[dict[str, Any], dict[str, np.ndarray]]]) -> Path:
+    """A new dataset at ``path`` holding ``trials``."""
+    info = {"name": "uwlpd-test", "version": "0.0.1", "citation": "Schenck & Fox 2017",
+            "created": "2026-01-01T00:00:00Z"}
+    with uwlpd.create_dataset(path, info) as writer:
+        for meta, arrays in trials:
+            writer.add_trial(meta, arrays)
+    return path
+
+
+@pytest.fixture
+def base_trials() -> list[tuple[dict[str, Any], dict[str, np.ndarray]]]:
+    """Three robot trials (one of the test collection) and one simulated sequence."""
+    trials = [robot("r0", 0, collection="test"), robot("r1", 1, collection="new", motion="high"),
+              robot("r2", 2, collection="new")]
+    sim_meta, sim_arrays = make_sim("s0", seed=3)
+    return [*trials, (sim_meta.model_dump(mode="json"), sim_arrays)]
+
+
+SPLITS = {"test": 'collection == "test"', "train": 'domain == "robot" and collection != "test"'}
+
+
+@pytest.fixture
+def dataset(tmp_path: Path, base_trials: list[tuple[dict[str, Any], dict[str, np.ndarray]]]) -> Path:
+    """A small Zarr dataset."""
+    return write_dataset(tmp_path / "ds.zarr", base_trials)
+
+
+@pytest.fixture
+def release(tmp_path: Path, dataset: Path) -> Path:
+    """Release 1.0.0 of :func:`dataset` with a train and a test split."""
+    out = tmp_path / "v1.0.0"
+    build_release(dataset, out, "1.0.0", splits=SPLITS, progress=False)
+    return out
+
+
+def _free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
+
+
+@pytest.fixture(scope="session")
+def s3_endpoint() -> Iterator[str]:
+    """A real S3 API (moto's server) on 127.0.0.1, configured through the AWS environment."""
+    pytest.importorskip("s3fs")
+    server_module = pytest.importorskip("moto.server")
+    logging.getLogger("werkzeug").setLevel(logging.ERROR)
+    port = _free_port()
+    server = server_module.ThreadedMotoServer(ip_address="127.0.0.1", port=port, verbose=False)
+    server.start()
+    endpoint = f"http://127.0.0.1:{port}"
+    env = {"AWS_ACCESS_KEY_ID": "testing", "AWS_SECRET_ACCESS_KEY": "testing",
+           "AWS_DEFAULT_REGION": "us-east-1", "AWS_ENDPOINT_URL": endpoint}
+    saved = {k: os.environ.get(k) for k in env}
+    os.environ.update(env)
+    try:
+        yield endpoint
+    finally:
+        server.stop()
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+
+
+@pytest.fixture
+def bucket(s3_endpoint: str) -> str:
+    """A new, empty bucket on the local S3 server: ``s3://<name>``."""
+    import fsspec
+
+    name = f"uwlpd-{uuid.uuid4().hex[:10]}"
+    fsspec.filesystem("s3").mkdir(name)
+    return f"s3://{name}"
+
+
+@pytest.fixture
+def fail_after() -> Callable[[int], Callable[[str], None]]:
+    """``fail_after(n)``: an ``on_uploaded`` hook that raises once ``n`` files are uploaded."""
+    def make(count: int) -> Callable[[str], None]:
+        uploaded: list[str] = []
+
+        def hook(path: str) -> None:
+            uploaded.append(path)
+            if len(uploaded) >= count:
+                raise ConnectionError(f"injected failure after {len(uploaded)} files")
+        return hook
+    return make

@@ -1,0 +1,73 @@
+"""``release verify``: every damaged, missing or extra file is named; incomplete releases."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import pytest
+
+from uwlpd.errors import IncompleteReleaseError, ReleaseNotFoundError
+from uwlpd.release import verify_release
+from uwlpd.release.manifest import MANIFEST_NAME
+
+
+def _shard(release: Path) -> str:
+    shards = sorted(p for p in (release / "dataset.zarr/trials/r1/color").rglob("*") if p.is_file()
+                    and p.name != "zarr.json")
+    return shards[0].relative_to(release).as_posix()
+
+
+def test_intact_release_is_ok(release: Path) -> None:
+    report = verify_release(release, progress=False)
+    assert report.ok and report.version == "1.0.0" and report.checked > 20 and report.problems() == []
+
+
+def test_flipped_byte_is_named(release: Path) -> None:
+    path = _shard(release)
+    data = bytearray((release / path).read_bytes())
+    data[len(data) // 2] ^= 0x01
+    (release / path).write_bytes(bytes(data))
+    report = verify_release(release, progress=False)
+    assert not report.ok and report.changed == {path: "sha256 differs from the manifest"}
+    assert report.problems() == [f"changed: {path} (sha256 differs from the manifest)"]
+
+
+def test_truncated_chunk_is_named(release: Path) -> None:
+    path = _shard(release)
+    data = (release / path).read_bytes()
+    (release / path).write_bytes(data[:-7])
+    report = verify_release(release, progress=False)
+    assert list(report.changed) == [path] and "size" in report.changed[path]
+    assert not report.missing and not report.extra
+
+
+def test_deleted_file_is_named(release: Path) -> None:
+    (release / "dataset.zarr/trials/r2/zarr.json").unlink()
+    report = verify_release(release, progress=False)
+    assert report.missing == ["dataset.zarr/trials/r2/zarr.json"] and not report.changed
+
+
+def test_added_file_is_named(release: Path) -> None:
+    (release / "dataset.zarr/trials/r0/notes.txt").write_text("hello")
+    report = verify_release(release, progress=False)
+    assert report.extra == ["dataset.zarr/trials/r0/notes.txt"] and not report.missing
+
+
+def test_no_manifest_is_incomplete(release: Path) -> None:
+    (release / MANIFEST_NAME).unlink()
+    report = verify_release(release, progress=False)
+    assert report.incomplete and not report.ok and "incomplete" in report.problems()[0]
+    with pytest.raises(IncompleteReleaseError, match="incomplete"):
+        report.raise_for_problems()
+
+
+def test_missing_release(tmp_path: Path) -> None:
+    with pytest.raises(ReleaseNotFoundError, match="no release at"):
+        verify_release(tmp_path / "nowhere", progress=False)
+
+
+def test_copied_release_verifies(tmp_path: Path, release: Path) -> None:
+    copy = tmp_path / "copy"
+    shutil.copytree(release, copy)
+    assert verify_release(copy, progress=False).ok

@@ -1,0 +1,101 @@
+"""Release commands: ``uwlpd release build|verify|diff|publish``."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict
+from typing import Any
+
+import click
+
+from uwlpd.cli.common import UserError, handle_errors
+from uwlpd.release.build import build_release
+from uwlpd.release.diff import diff_releases
+from uwlpd.release.publish import publish_release
+from uwlpd.release.splits import splits_from_args
+from uwlpd.release.verify import verify_release
+
+
+@click.group("release")
+def release() -> None:
+    """Build, verify, compare and publish versioned dataset releases."""
+
+
+@release.command("build")
+@click.argument("dataset")
+@click.option("--version", "version", required=True, help="Content version of the release (semver, X.Y.Z).")
+@click.option("-o", "--output", required=True, help="Release directory to create (must not exist).")
+@click.option("--parent", default=None, help="Previous release (directory or URL); semver rules are checked.")
+@click.option("--split", "splits", multiple=True, metavar="NAME=EXPR",
+              help="A named query, e.g. test='collection == \"test\"' (repeatable; default: the parent's).")
+@click.option("--workers", type=click.IntRange(min=1), default=None, help="Threads for hashing.")
+@handle_errors
+def build(dataset: str, version: str, output: str, parent: str | None, splits: tuple[str, ...],
+          workers: int | None) -> None:
+    """Build release VERSION of DATASET in a new directory OUTPUT."""
+    chosen = splits_from_args(splits) if splits else None
+    manifest = build_release(dataset, output, version, parent=parent, splits=chosen, workers=workers)
+    size = sum(f.size for f in manifest.files.values())
+    click.echo(f"built {manifest.name} {manifest.version}: {len(manifest.trials)} trials, "
+               f"{len(manifest.files)} files, {size / 1e6:.1f} MB -> {output}")
+
+
+@release.command("verify")
+@click.argument("release_dir", metavar="RELEASE")
+@click.option("--workers", type=click.IntRange(min=1), default=None, help="Threads for hashing.")
+@click.option("-s", "--storage-option", "options", multiple=True, metavar="KEY=VALUE",
+              help="fsspec option for a remote RELEASE (e.g. endpoint_url=http://...).")
+@handle_errors
+def verify(release_dir: str, workers: int | None, options: tuple[str, ...]) -> None:
+    """Check every file of RELEASE against its manifest; exit 1 naming what differs."""
+    report = verify_release(release_dir, workers=workers, storage_options=_options(options))
+    if report.incomplete:
+        raise UserError(report.problems()[0])
+    for line in report.problems():
+        click.echo(line, err=True)
+    if not report.ok:
+        raise UserError(f"{release_dir} does not match its manifest: {len(report.problems())} problem(s)")
+    click.echo(f"{release_dir}: release {report.version} ok, {report.checked} files verified")
+
+
+@release.command("diff")
+@click.argument("a")
+@click.argument("b")
+@click.option("--json", "as_json", is_flag=True, help="Print the differences as JSON.")
+@handle_errors
+def diff(a: str, b: str, as_json: bool) -> None:
+    """Show the trials added, removed and changed from release A to release B."""
+    result = diff_releases(a, b)
+    if as_json:
+        click.echo(json.dumps(asdict(result), indent=2, sort_keys=True))
+    else:
+        click.echo("\n".join(result.lines()))
+
+
+@release.command("publish")
+@click.argument("release_dir", metavar="RELEASE")
+@click.argument("url")
+@click.option("--workers", type=click.IntRange(min=1), default=None, help="Parallel uploads.")
+@click.option("-s", "--storage-option", "options", multiple=True, metavar="KEY=VALUE",
+              help="fsspec option for URL (e.g. endpoint_url=http://..., profile=NAME).")
+@handle_errors
+def publish(release_dir: str, url: str, workers: int | None, options: tuple[str, ...]) -> None:
+    """Upload RELEASE to URL (a directory or s3://bucket/prefix), verify it there, manifest last."""
+    report = publish_release(release_dir, url, workers=workers, storage_options=_options(options))
+    click.echo(f"published release {report.version} to {url}: {report.checked} files verified; "
+               f"open it with uwlpd.open_dataset({url.rstrip('/')}/dataset.zarr)")
+
+
+def _options(items: tuple[str, ...]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise UserError(f"storage option {item!r} is not KEY=VALUE")
+        out[key] = {"true": True, "false": False}.get(value.lower(), value)
+    return out
+
+
+def register(group: click.Group) -> None:
+    """Add the commands to the CLI."""
+    group.add_command(release)

@@ -1,0 +1,206 @@
+"""``release build``: an immutable, checksummed, documented release of a dataset.
+
+The release is built in a hidden directory beside the output (``.<name>.partial-<hex>``),
+verified against its own manifest, and renamed into place; a failed build leaves nothing.
+Layout of a release (``docs/releases.md``)::
+
+    RELEASE/
+      dataset.zarr/ | dataset.h5   the dataset store, content version set to the release's
+      trials.csv                   the catalog, one row per trial
+      README.md                    dataset card
+      croissant.json               Croissant 1.0 JSON-LD with RAI fields
+      manifest.json                sha256 + size of every other file, digests, versions, splits
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import os
+import shutil
+import uuid
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+from uwlpd import __version__
+from uwlpd.errors import LayoutError, ReleaseError, ReleaseExistsError
+from uwlpd.meta.version import FORMAT_VERSION
+from uwlpd.release.card import render_card
+from uwlpd.release.croissant import croissant_bytes, render_croissant
+from uwlpd.release.diff import check_version_bump, diff_stores
+from uwlpd.release.digest import dataset_digests
+from uwlpd.release.hashing import FileTree, default_workers, hash_files, storage_errors
+from uwlpd.release.manifest import (
+    CARD_NAME,
+    CROISSANT_NAME,
+    MANIFEST_NAME,
+    STORE_NAMES,
+    TRIALS_TABLE_NAME,
+    ParentRelease,
+    ReleaseManifest,
+    manifest_bytes,
+    manifest_digest,
+    parse_manifest,
+    semver_key,
+)
+from uwlpd.release.reading import read_manifest_bytes, release_tree, store_url
+from uwlpd.release.splits import resolve_splits
+from uwlpd.release.summary import ReleaseSummary, summarize, trials_csv
+from uwlpd.release.verify import verify_release
+from uwlpd.store import layout
+from uwlpd.store.backend import is_remote, local_path
+from uwlpd.store.dataset import open_dataset
+from uwlpd.store.validate import validate_dataset
+
+PARTIAL_PREFIX = "."
+"""Hidden name of a release being built: ``.<name>.partial-<hex>`` beside the output."""
+
+
+@storage_errors
+def build_release(
+    dataset: str | os.PathLike[str], output: str | os.PathLike[str], version: str, *,
+    parent: str | os.PathLike[str] | None = None, splits: Mapping[str, str] | None = None,
+    workers: int | None = None, progress: bool = True,
+) -> ReleaseManifest:
+    """Build release ``version`` of ``dataset`` in the new directory ``output``.
+
+    Args:
+        dataset: a local dataset (Zarr directory or HDF5 file).
+        output: the release directory to create; it must not exist.
+        version: the release's content version (semver), written into the copy's DatasetInfo.
+        parent: the previous release (directory or URL); the semver rules are checked against it.
+        splits: name -> query; default: the parent's splits.
+        workers: threads for digests and hashing (default: one per core).
+        progress: show progress bars.
+
+    Returns:
+        The manifest written.
+
+    Raises:
+        ReleaseExistsError: ``output`` exists. VersionBumpError: the version breaks the semver
+        rules. SplitError: a bad split. LayoutError: the dataset is not valid.
+    """
+    semver_key(version)
+    out = Path(output).absolute()
+    if out.exists():
+        raise ReleaseExistsError(f"{out} already exists; a release is immutable, choose a new directory")
+    job = _Job(source=_local_store(dataset), version=version, parent=_parent(parent), splits={},
+               workers=workers or default_workers(), progress=progress)
+    job.splits = dict(splits) if splits is not None else {
+        n: s.query for n, s in (job.parent.manifest.splits.items() if job.parent else ())
+    }
+    tmp = out.parent / f"{PARTIAL_PREFIX}{out.name}.partial-{uuid.uuid4().hex[:12]}"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp.mkdir()
+    try:
+        manifest = _build_in(tmp, job)
+        os.rename(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return manifest
+
+
+@dataclass
+class _Parent:
+    location: str
+    manifest: ReleaseManifest
+    ref: ParentRelease
+
+
+@dataclass
+class _Job:
+    source: Path
+    version: str
+    parent: _Parent | None
+    splits: dict[str, str]
+    workers: int
+    progress: bool
+
+
+def _local_store(dataset: str | os.PathLike[str]) -> Path:
+    text = os.fspath(dataset)
+    if is_remote(text):
+        raise ReleaseError(f"{text}: build a release from a local dataset; copy it locally first")
+    path = Path(local_path(text)).absolute()
+    report = validate_dataset(str(path))
+    if not report.ok:
+        raise LayoutError(f"{path} is not a valid dataset; fix it first:\n  " + "\n  ".join(report.problems))
+    return path
+
+
+def _parent(parent: str | os.PathLike[str] | None) -> _Parent | None:
+    if parent is None:
+        return None
+    tree = release_tree(parent)
+    data = read_manifest_bytes(tree)
+    manifest = parse_manifest(data, tree.url(MANIFEST_NAME))
+    ref = ParentRelease(version=manifest.version, manifest_sha256=manifest_digest(data))
+    return _Parent(os.fspath(parent), manifest, ref)
+
+
+def _build_in(tmp: Path, job: _Job) -> ReleaseManifest:
+    store_format = "hdf5" if job.source.is_file() else "zarr"
+    store = STORE_NAMES[store_format]
+    _copy_store(job.source, tmp / store)
+    _set_version(tmp / store, job.version)
+    with open_dataset(tmp / store) as ds:
+        trials, calibrations = dataset_digests(ds.backend, ds.trial_ids, ds.calibration_ids,
+                                               workers=job.workers, progress=job.progress)
+        manifest = ReleaseManifest(
+            name=ds.info.name, version=job.version, format_version=FORMAT_VERSION, uwlpd_version=__version__,
+            created=_now(), store=store, store_format=store_format,
+            parent=job.parent.ref if job.parent else None, splits=resolve_splits(job.splits, ds.catalog),
+            trials=trials, calibrations=calibrations,
+        )
+        changes: list[str] = []
+        if job.parent is not None:
+            with open_dataset(store_url(job.parent.location, job.parent.manifest)) as previous:
+                diff = diff_stores(job.parent.manifest, manifest, previous.backend, ds.backend)
+            check_version_bump(job.parent.manifest, job.version, manifest, diff)
+            changes = diff.lines()
+        summary = summarize(ds, manifest.splits, store, changes)
+    _write_documents(tmp, summary)
+    tree = FileTree.at(tmp)
+    sizes = tree.sizes()
+    files = hash_files(tree, sizes, sizes=sizes, workers=job.workers, progress=job.progress, desc="sha256")
+    manifest = manifest.model_copy(update={"files": files})
+    _write_atomic(tmp / MANIFEST_NAME, manifest_bytes(manifest))
+    verify_release(tmp, workers=job.workers, progress=job.progress).raise_for_problems()
+    return manifest
+
+
+def _write_documents(tmp: Path, summary: ReleaseSummary) -> None:
+    """``trials.csv``, the card, and the Croissant file that describes both."""
+    (tmp / TRIALS_TABLE_NAME).write_bytes(trials_csv(summary.rows))
+    (tmp / CARD_NAME).write_text(render_card(summary))
+    described = hash_files(FileTree.at(tmp), [TRIALS_TABLE_NAME, CARD_NAME], progress=False)
+    (tmp / CROISSANT_NAME).write_bytes(croissant_bytes(render_croissant(summary, described)))
+
+
+def _copy_store(source: Path, target: Path) -> None:
+    if source.is_file():
+        shutil.copy2(source, target)
+        return
+
+    def hidden(_directory: str, names: list[str]) -> list[str]:
+        return [n for n in names if n.startswith((layout.PARTIAL_PREFIX, layout.TRASH_PREFIX))]
+
+    shutil.copytree(source, target, ignore=hidden)
+
+
+def _set_version(store: Path, version: str) -> None:
+    with open_dataset(store, mode="a") as ds:
+        ds.writer.set_info(ds.info.model_copy(update={"version": version}))
+        if not ds.catalog_is_current():
+            ds.rebuild_catalog()
+
+
+def _write_atomic(path: Path, data: bytes) -> None:
+    partial = path.with_name(f".{path.name}.partial")
+    partial.write_bytes(data)
+    os.replace(partial, path)
+
+
+def _now() -> str:
+    return dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")

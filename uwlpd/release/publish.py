@@ -1,0 +1,132 @@
+"""``release publish``: put a release on any fsspec target, verify it there, manifest last.
+
+Files are uploaded in parallel; then every file is re-read from the target (size and sha256)
+and compared with the manifest; only then is ``manifest.json`` written. A publish that fails
+or is interrupted leaves no manifest at the target, so readers and ``release verify`` see an
+incomplete release, never a half one; publishing again completes it.
+
+Credentials and endpoints come from the usual places of the target's fsspec file system (for
+``s3://``: ``AWS_ACCESS_KEY_ID``/``AWS_SECRET_ACCESS_KEY`` or a profile, ``AWS_ENDPOINT_URL``
+for S3-compatible servers) or from ``storage_options`` (e.g. ``{"endpoint_url": ...}``).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
+from typing import Any
+
+from tqdm import tqdm
+
+from uwlpd.errors import PublishError, ReleaseExistsError, ReleaseVerifyError
+from uwlpd.release.hashing import FileTree, default_workers, storage_errors
+from uwlpd.release.manifest import MANIFEST_NAME, ReleaseManifest, parse_manifest
+from uwlpd.release.reading import read_manifest_bytes, release_tree
+from uwlpd.release.verify import VerifyReport, check_files
+
+
+@storage_errors
+def publish_release(
+    release: str | os.PathLike[str], url: str, *, workers: int | None = None, progress: bool = True,
+    storage_options: dict[str, Any] | None = None, on_uploaded: Callable[[str], None] | None = None,
+) -> VerifyReport:
+    """Upload a local release to ``url`` (a directory or fsspec URL such as ``s3://bucket/prefix``).
+
+    Args:
+        release: the local release directory (it must have its manifest).
+        url: where to put it; the dataset store ends up at ``<url>/dataset.zarr``.
+        workers: parallel uploads and remote hashes (default: 4 per core).
+        progress: show progress bars.
+        storage_options: passed to fsspec for the target (credentials, ``endpoint_url``, ...).
+        on_uploaded: called with each file's relative path once it is uploaded.
+
+    Returns:
+        The remote verification report (ok).
+
+    Raises:
+        ReleaseExistsError: the target already has a manifest, or files of something else.
+        ReleaseVerifyError: the local release does not match its manifest.
+        PublishError: an upload failed or the target does not match after upload.
+    """
+    source = release_tree(release)
+    data = read_manifest_bytes(source)
+    manifest = parse_manifest(data, source.url(MANIFEST_NAME))
+    _check_local(source, manifest)
+    target = FileTree.at(url, storage_options)
+    fs = _filesystem(target)
+    _check_target(target, manifest)
+    _upload(source, target, fs, manifest, workers or default_workers(remote=True), progress, on_uploaded)
+    fs.invalidate_cache()
+    report = check_files(target, manifest.files, VerifyReport(release=target.root, version=manifest.version),
+                         workers=workers or default_workers(remote=True), progress=progress)
+    if not report.ok:
+        lines = "\n  ".join(report.problems())
+        raise PublishError(f"{target.root} does not match the manifest after upload; manifest.json was not "
+                           f"written, so the release stays invisible:\n  {lines}")
+    fs.pipe_file(target.path(MANIFEST_NAME), data)
+    return report
+
+
+def _filesystem(tree: FileTree) -> Any:
+    if tree.fs is not None:
+        return tree.fs
+    from fsspec.implementations.local import LocalFileSystem
+
+    return LocalFileSystem(auto_mkdir=True)
+
+
+def _check_local(source: FileTree, manifest: ReleaseManifest) -> None:
+    sizes = {p: s for p, s in source.sizes().items() if p != MANIFEST_NAME}
+    wrong = sorted(set(sizes) ^ set(manifest.files))
+    wrong += sorted(p for p in set(sizes) & set(manifest.files) if sizes[p] != manifest.files[p].size)
+    if wrong:
+        raise ReleaseVerifyError(
+            f"{source.root} does not match its manifest ({', '.join(wrong[:5])}"
+            f"{' ...' if len(wrong) > 5 else ''}); run uwlpd release verify on it"
+        )
+
+
+def _check_target(target: FileTree, manifest: ReleaseManifest) -> None:
+    if not target.exists():
+        return
+    if target.exists(MANIFEST_NAME):
+        raise ReleaseExistsError(f"{target.root} already holds a published release ({MANIFEST_NAME}); "
+                                 "releases are immutable, publish to a new prefix")
+    foreign = sorted(set(target.sizes()) - set(manifest.files))
+    if foreign:
+        raise ReleaseExistsError(
+            f"{target.root} holds files that are not part of this release ({', '.join(foreign[:5])}"
+            f"{' ...' if len(foreign) > 5 else ''}); publish to an empty prefix"
+        )
+
+
+def _upload(
+    source: FileTree, target: FileTree, fs: Any, manifest: ReleaseManifest, workers: int, progress: bool,
+    on_uploaded: Callable[[str], None] | None,
+) -> None:
+    total = sum(entry.size for entry in manifest.files.values())
+    bar_off = None if progress else True
+    with tqdm(total=total, desc="upload", unit="B", unit_scale=True, disable=bar_off) as bar, \
+            ThreadPoolExecutor(max_workers=workers) as pool:
+        pending: dict[Future[None], str] = {
+            pool.submit(fs.put_file, source.path(p), target.path(p)): p for p in sorted(manifest.files)
+        }
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for future in done:
+                path = pending.pop(future)
+                try:
+                    future.result()
+                    if on_uploaded is not None:
+                        on_uploaded(path)
+                except BaseException as exc:
+                    for other in pending:
+                        other.cancel()
+                    if isinstance(exc, Exception):
+                        raise PublishError(
+                            f"uploading {path} to {target.url(path)} failed: {exc}; manifest.json was not "
+                            "written, so the release stays invisible; publish again to complete it"
+                        ) from exc
+                    raise
+                bar.update(manifest.files[path].size)
