@@ -13,7 +13,10 @@ from uwlpd import __version__
 COMMAND_MODULES = [
     "uwlpd.cli.dataset",
     "uwlpd.cli.demo",
+    "uwlpd.cli.ingest",
     "uwlpd.cli.schemas",
+    "uwlpd.cli.synth",
+    "uwlpd.cli.release",
 ]
 
 
