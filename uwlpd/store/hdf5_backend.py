@@ -62,8 +62,16 @@ def decode_attrs(obj: h5py.HLObject) -> JSONDict:
 
 
 def hdf5_filters(codec: Codec, dtype: np.dtype[Any]) -> dict[str, Any]:
-    """``create_dataset`` keyword arguments for a layout :class:`Codec` (built-in filters only)."""
-    if codec.cname == "none":
+    """``create_dataset`` keyword arguments for a layout :class:`Codec` (built-in filters only).
+
+    HDF5 has no lz4 built in, so :data:`~uwlpd.store.layout.FAST` (color) is stored
+    uncompressed: deflate gains ~1.3x on camera color at ~1/35 of the write speed and makes a
+    frame read ~25x slower. Every other codec becomes deflate level 1 (higher levels gain
+    <5 % at half the speed), after byte shuffle for multi-byte types where the codec shuffles.
+    """
+    from uwlpd.store.layout import FAST
+
+    if codec.cname == "none" or codec == FAST:
         return {}
     shuffle = codec.shuffle != "noshuffle" and dtype.itemsize > 1
     return {"compression": "gzip", "compression_opts": 1, "shuffle": shuffle}
@@ -102,10 +110,13 @@ class Hdf5GroupWriter(GroupWriter):
         self._group = file.require_group(self._path)
 
     def create_array(self, spec: ArraySpec, shape: tuple[int, ...], attrs: JSONDict) -> Any:
-        dataset = self._group.create_dataset(
-            spec.name, shape=shape, dtype=spec.dtype, chunks=spec.chunk_shape(shape),
-            fillvalue=0, **hdf5_filters(spec.codec, spec.dtype),
-        )
+        if 0 in shape:  # HDF5 cannot chunk an empty array; store it contiguous
+            dataset = self._group.create_dataset(spec.name, shape=shape, dtype=spec.dtype)
+        else:
+            dataset = self._group.create_dataset(
+                spec.name, shape=shape, dtype=spec.dtype, chunks=spec.chunk_shape(shape),
+                fillvalue=0, **hdf5_filters(spec.codec, spec.dtype),
+            )
         encode_attrs(dataset, attrs)
         return dataset
 
