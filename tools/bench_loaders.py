@@ -1,0 +1,114 @@
+"""Benchmark: frames/s into a DataLoader with 2 workers, from the store vs from memory.
+
+Inputs timed: rgb frames, gray+flow frames (flow computed on the fly; caching it in the dataset
+is a later step) and 32-frame gray+flow sequences. Each is run twice through the same transform
+code (resize 640x480 -> 400x300, gray, Farneback, tensors): once reading the dataset (Zarr), once
+reading the same frames from an in-memory numpy array, so the difference is the storage cost.
+
+Run: ``.venv/bin/python tools/bench_loaders.py [--frames 96] [--trials 2]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch.utils.data import DataLoader, Dataset
+
+import uwlpd
+from uwlpd.loaders import FrameDataset, LoaderParams, SequenceDataset
+from uwlpd.loaders.datasets import read_window, to_sample
+from uwlpd.store.examples import robot_arrays, robot_meta
+
+
+class ArrayTrial:
+    """Just enough of :class:`uwlpd.Trial` for :func:`read_window`, backed by numpy arrays."""
+
+    def __init__(self, trial_id: str, arrays: dict[str, np.ndarray]) -> None:
+        self.id, self.arrays = trial_id, arrays
+        self.color = arrays["color"]
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.arrays[name]
+
+    def __len__(self) -> int:
+        return len(self.color)
+
+
+class MemoryDataset(Dataset[dict[str, Any]]):
+    """Same index and transforms as a loader dataset, frames from memory."""
+
+    def __init__(self, trials: dict[str, ArrayTrial], index: list[tuple[str, int]], length: int,
+                 params: LoaderParams) -> None:
+        self.trials, self.index, self.length, self.params = trials, index, length, params
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+    def __getitem__(self, item: int) -> dict[str, Any]:
+        trial_id, start = self.index[item]
+        window = read_window(self.trials[trial_id], start, start + self.length, self.params)
+        sample = to_sample(window, self.params, np.random.default_rng(item))
+        if self.length == 1:
+            sample["input"], sample["target"] = sample["input"][0], sample["target"][0]
+        return sample
+
+
+def worker_init(_: int) -> None:
+    torch.set_num_threads(1)
+
+
+def frames_per_s(
+    dataset: Dataset[dict[str, Any]], frames_per_item: int, batch: int, repeats: int = 2,
+) -> float:
+    """Best of ``repeats`` passes (the machine is shared; the best is the least disturbed)."""
+    best = 0.0
+    for _ in range(repeats):
+        loader = DataLoader(dataset, batch_size=batch, num_workers=2, shuffle=True,
+                            worker_init_fn=worker_init, generator=torch.Generator().manual_seed(0))
+        start = time.perf_counter()
+        count = sum(b["target"].shape[0] for b in loader) * frames_per_item
+        best = max(best, count / (time.perf_counter() - start))
+    return best
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--frames", type=int, default=96, help="frames per trial (640x480)")
+    parser.add_argument("--trials", type=int, default=2)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    rng = np.random.default_rng(0)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "bench.zarr"
+        memory: dict[str, ArrayTrial] = {}
+        with uwlpd.create_dataset(path, {"name": "bench"}) as writer:
+            for i in range(args.trials):
+                arrays = robot_arrays(args.frames, 480, 640, seed=i)
+                writer.add_trial(robot_meta(f"t{i}", rng), arrays)
+                memory[f"t{i}"] = ArrayTrial(f"t{i}", arrays)
+        print(f"{args.trials} trials x {args.frames} frames 640x480 -> 400x300; DataLoader, 2 workers")
+        print(f"{'input':<28}{'store frames/s':>16}{'memory frames/s':>17}{'store/memory':>14}")
+        cases = [("rgb frames", "rgb", None, 16), ("gray+flow frames (on the fly)", "gray+flow", None, 16),
+                 ("gray+flow 32-frame sequences", "gray+flow", 32, 1)]
+        for label, inputs, window, batch in cases:
+            params = LoaderParams(inputs=inputs)
+            stored: FrameDataset | SequenceDataset
+            if window is None:
+                stored = FrameDataset(path, params=params)
+            else:
+                stored = SequenceDataset(path, window=window, stride=window // 2, params=params)
+            length = window or 1
+            in_memory = MemoryDataset(memory, stored.index, length, params)
+            memory_fps = frames_per_s(in_memory, length, batch)
+            store_fps = frames_per_s(stored, length, batch)
+            print(f"{label:<28}{store_fps:>16,.0f}{memory_fps:>17,.0f}{store_fps / memory_fps:>14.2f}")
+
+
+if __name__ == "__main__":
+    main()
