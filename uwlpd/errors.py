@@ -157,6 +157,10 @@ class RecordingError(UwlpdError, ValueError):
     """A raw recording cannot be read as a trial; the message names the file and stream."""
 
 
+class RecordingNotFoundError(RecordingError, FileNotFoundError):
+    """No recording at the given path."""
+
+
 class NoImageStreamsError(RecordingError):
     """A recording holds no image streams (no sensor_msgs Image or CompressedImage)."""
 
@@ -254,3 +258,22 @@ class GroundTruthError(UwlpdError, ValueError):
 
 class IngestError(UwlpdError, RuntimeError):
     """One or more recordings failed to ingest; the message lists them."""
+
+
+# --- training ---------------------------------------------------------------------------
+
+
+class TrainingError(UwlpdError, ValueError):
+    """A training run cannot start or go on: bad parameters, or nothing to train on."""
+
+
+class RunDirError(TrainingError):
+    """A run directory is missing, incomplete, already used, or does not match the run asked for."""
+
+
+class CheckpointError(TrainingError):
+    """A checkpoint cannot be read, or does not fit the run's model."""
+
+
+class SimIngestError(UwlpdError, ValueError):
+    """A simulated render folder cannot be ingested: bad name, missing frames, bad ground truth."""

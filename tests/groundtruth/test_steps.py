@@ -11,8 +11,8 @@ import pytest
 from uwlpd.errors import GroundTruthError
 from uwlpd.groundtruth import GroundTruthParams
 from uwlpd.groundtruth.depth_filter import depth_filter, near_mask
-from uwlpd.groundtruth.normalize import detect_onset, frame_ranges, normalize, threshold
-from uwlpd.groundtruth.table import backproject, fit_table_plane, height_above_plane, keep_region, on_table
+from uwlpd.groundtruth.normalize import detect_onset, frame_ranges, liquid_mask, normalize, onset_ranges, threshold
+from uwlpd.groundtruth.table import backproject, drop_table, find_target, fit_table_plane, height_above_plane, on_table
 from uwlpd.meta import CameraModel
 
 
@@ -22,18 +22,27 @@ def test_normalize_uses_onset_range_before_onset() -> None:
     mins, maxs = frame_ranges(temps, valid)
     np.testing.assert_array_equal(mins, [20, 20, 30])
     np.testing.assert_array_equal(maxs, [30, 60, 40])
-    assert detect_onset(maxs, 50.0) == 1
-    out = normalize(temps, mins, maxs, onset=1)
+    assert detect_onset(maxs, 50.0) == 1 and detect_onset(maxs, 70.0) is None
+    lo, hi = onset_ranges(mins, maxs, onset=1)
+    np.testing.assert_array_equal(lo, [20, 20, 30])
+    np.testing.assert_array_equal(hi, [60, 60, 40])
+    out = normalize(temps, lo, hi)
     # frame 0 uses frame 1's range [20, 60]: 30 -> 0.25; frame 2 its own [30, 40]: 40 -> 1
     np.testing.assert_allclose(out[:, 0], [[0.0, 0.25], [0.0, 1.0], [0.0, 1.0]])
-    np.testing.assert_array_equal(threshold(out, 0.6)[:, 0], [[False, False], [False, True], [False, True]])
+    expected = [[False, False], [False, True], [False, True]]
+    np.testing.assert_array_equal(threshold(out, 0.6)[:, 0], expected)
+    np.testing.assert_array_equal(liquid_mask(temps, lo, hi, 0.6)[:, 0], expected)
 
 
-def test_no_onset_means_no_liquid() -> None:
-    temps = np.random.default_rng(0).uniform(20, 30, (4, 3, 3)).astype(np.float32)
-    mins, maxs = frame_ranges(temps, np.ones((3, 3), bool))
-    assert detect_onset(maxs, 50.0) is None
-    assert not threshold(normalize(temps, mins, maxs, None)).any()
+@pytest.mark.parametrize("dtype", [np.uint16, np.float32])
+def test_liquid_mask_equals_threshold_of_normalize(dtype: type) -> None:
+    rng = np.random.default_rng(3)
+    frames = rng.integers(29000, 33000, (6, 20, 30)).astype(dtype)
+    valid = np.ones((20, 30), bool)
+    valid[:, :3] = False
+    lo, hi = onset_ranges(*frame_ranges(frames, valid), onset=2)
+    for level in (0.3, 0.6, 0.9):
+        np.testing.assert_array_equal(liquid_mask(frames, lo, hi, level), threshold(normalize(frames, lo, hi), level))
 
 
 def test_ranges_ignore_invalid_pixels() -> None:
@@ -89,12 +98,23 @@ def test_plane_fit_refuses_a_scene_without_a_plane() -> None:
         fit_table_plane(np.zeros((48, 64), np.uint16), CAMERA, GroundTruthParams())
 
 
-def test_keep_region() -> None:
-    keep = keep_region((3, 2, 5, 4), (8, 10), margin_px=1)
-    expected = np.zeros((8, 10), bool)
-    expected[:6, 2:7] = True
-    np.testing.assert_array_equal(keep, expected)
-    assert not keep_region(None, (4, 4), 3).any()
+def test_target_keep_region_and_table_drop() -> None:
+    """A box standing on the plane: its hull and the band above it keep liquid; the table drops it."""
+    depth, truth = tilted_table()
+    params = GroundTruthParams(cluster_stride_px=1, lip_margin_px=1, cluster_min_points=3)
+    scene = depth.copy()
+    scene[26:34, 20:30] -= 60  # an object standing on the table, ~2-3 cm tall
+    target = find_target(scene, CAMERA, truth, params)
+    assert target is not None
+    x0, y0, x1, y1 = target.box
+    assert (x0, x1) == (20, 29) and 26 <= y0 <= 28 and 32 <= y1 <= 33
+    assert target.keep[0:y0, x0:x1 + 1].all()  # the band above: the falling stream
+    assert target.keep[y0:y1 + 1, x0:x1 + 1].all() and not target.keep[40:, :].any()
+    liquid = np.zeros((48, 64), bool)
+    liquid[5, 25] = liquid[40, 10] = liquid[30, 25] = True  # above the lip, on the table, in the box
+    drop_table(liquid, scene, CAMERA, truth, target, params)
+    assert liquid[5, 25] and not liquid[40, 10] and liquid[30, 25]
+    assert find_target(depth, CAMERA, truth, params) is None  # a bare table has no target
 
 
 def test_plane_on_real_rgbd_frames(shared_data: Path) -> None:

@@ -25,18 +25,20 @@ def register(frames: np.ndarray, affine: np.ndarray, color_size: tuple[int, int]
     """Warp thermal frames into color pixels, bilinear.
 
     Args:
-        frames: (T, h, w) or (h, w) thermal values (counts or deg C).
+        frames: (T, h, w) or (h, w) thermal values: uint16 counts or float deg C.
         affine: 2x3 thermal -> color. color_size: (width, height) of the color image.
 
     Returns:
-        (T, H, W) or (H, W) float32; outside the thermal view the nearest edge value is
-        repeated (see :func:`valid_mask` for which pixels are seen).
+        (T, H, W) or (H, W), uint16 for uint16 input (rounded) and float32 otherwise; outside
+        the thermal view the nearest edge value is repeated (see :func:`valid_mask` for which
+        pixels are seen).
     """
     matrix = np.asarray(affine, np.float64)
     single = frames.ndim == 2
     stack = frames[None] if single else frames
-    out = np.empty((len(stack), color_size[1], color_size[0]), np.float32)
+    dtype = np.uint16 if stack.dtype == np.uint16 else np.float32
+    out = np.empty((len(stack), color_size[1], color_size[0]), dtype)
     for i, frame in enumerate(stack):
-        cv2.warpAffine(frame.astype(np.float32, copy=False), matrix, color_size, dst=out[i],
+        cv2.warpAffine(frame.astype(dtype, copy=False), matrix, color_size, dst=out[i],
                        flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     return out[0] if single else out

@@ -57,15 +57,20 @@ def calibrate(source: str, output: str, board: str, max_rmse: float, min_frames:
 @click.option("--keep-going", is_flag=True, help="Go on with the other recordings when one fails.")
 @click.option("--resume", is_flag=True, help="Skip trials already in the dataset; redo partial ones.")
 @click.option("--overwrite", is_flag=True, help="Replace trials that are already in the dataset.")
+@click.option("--color-topic", default=None, help="Color image topic (default: found by message type and encoding).")
+@click.option("--depth-topic", default=None, help="Depth image topic.")
+@click.option("--thermal-topic", default=None, help="Thermal image topic.")
 @handle_errors
 def ingest(recordings: tuple[str, ...], calibration: str, output: str, fmt: str | None, workers: int,
-           scheduler: str | None, keep_going: bool, resume: bool, overwrite: bool) -> None:
+           scheduler: str | None, keep_going: bool, resume: bool, overwrite: bool, color_topic: str | None,
+           depth_topic: str | None, thermal_topic: str | None) -> None:
     """Convert RECORDINGS (MCAP, ROS 1 bags, folder captures) into a labelled dataset."""
     from uwlpd.ingest.batch import IngestOptions
     from uwlpd.ingest.batch import ingest as run
 
     options = IngestOptions(format=fmt, workers=workers, scheduler=scheduler, keep_going=keep_going,
-                            resume=resume, overwrite=overwrite)
+                            resume=resume, overwrite=overwrite,
+                            topics={"color": color_topic, "depth": depth_topic, "thermal": thermal_topic})
     with tqdm(total=len(recordings), desc="ingest", unit="trial", disable=None) as bar:
         try:
             report = run(recordings, calibration, output, options, progress=lambda _o: bar.update())

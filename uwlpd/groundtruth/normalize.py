@@ -1,22 +1,33 @@
-"""Steps 2 and 3: per-frame normalization with liquid onset, and the threshold."""
+"""Steps 2 and 3: per-frame normalization with liquid onset, and the threshold.
+
+Normalization and threshold are computed as one comparison per pixel: a pixel is liquid when
+``(value - lo) / (hi - lo) > threshold``, that is when ``value > lo + threshold * (hi - lo)``,
+with ``lo``/``hi`` the frame's range (or the onset frame's range before onset). The values can
+be in any unit (thermal counts or deg C) as long as ``lo`` and ``hi`` are in the same one.
+"""
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 
-def frame_ranges(temps_c: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def frame_ranges(frames: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per-frame min and max over the valid pixels.
 
     Args:
-        temps_c: (T, H, W) float32 registered temperatures, deg C.
+        frames: (T, H, W) registered thermal values (uint16 counts or float32 deg C).
         valid: (H, W) bool, pixels the thermal camera sees (at least one).
 
     Returns:
-        ``(mins, maxs)``, each (T,) float32.
+        ``(mins, maxs)``, each (T,) float64, in the unit of ``frames``.
     """
-    inside = temps_c[:, valid]
-    return inside.min(axis=1), inside.max(axis=1)
+    mask = valid.astype(np.uint8)
+    mins = np.empty(len(frames))
+    maxs = np.empty(len(frames))
+    for t, frame in enumerate(frames):
+        mins[t], maxs[t], _, _ = cv2.minMaxLoc(frame, mask)
+    return mins, maxs
 
 
 def detect_onset(maxs_c: np.ndarray, onset_c: float) -> int | None:
@@ -25,27 +36,29 @@ def detect_onset(maxs_c: np.ndarray, onset_c: float) -> int | None:
     return int(above[0]) if above.size else None
 
 
-def normalize(
-    temps_c: np.ndarray, mins: np.ndarray, maxs: np.ndarray, onset: int | None
-) -> np.ndarray:
-    """Scale each frame to [0, 1] by its own min/max; frames before ``onset`` use the onset frame's.
-
-    Args:
-        temps_c: (T, H, W) float32. mins, maxs: (T,) per-frame range. onset: first liquid frame,
-            or ``None``: no liquid at all, every value becomes 0.
-
-    Returns:
-        (T, H, W) float32 in [0, 1].
-    """
-    if onset is None:
-        return np.zeros_like(temps_c, dtype=np.float32)
-    lo, hi = mins.astype(np.float32).copy(), maxs.astype(np.float32).copy()
+def onset_ranges(mins: np.ndarray, maxs: np.ndarray, onset: int) -> tuple[np.ndarray, np.ndarray]:
+    """Normalization range of each frame: its own, or the onset frame's before ``onset``."""
+    lo, hi = mins.astype(np.float64).copy(), maxs.astype(np.float64).copy()
     lo[:onset], hi[:onset] = lo[onset], hi[onset]
-    span = np.maximum(hi - lo, np.float32(1e-6))
-    out = (temps_c - lo[:, None, None]) / span[:, None, None]
+    return lo, hi
+
+
+def normalize(frames: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """(T, H, W) float32 in [0, 1]: each frame scaled by its range (for looking at)."""
+    span = np.maximum(hi - lo, 1e-6).astype(np.float32)
+    out = (frames.astype(np.float32) - lo.astype(np.float32)[:, None, None]) / span[:, None, None]
     return np.clip(out, 0.0, 1.0, out=out)
 
 
 def threshold(normalized: np.ndarray, level: float = 0.6) -> np.ndarray:
     """Liquid where the normalized temperature is above ``level``: bool, same shape."""
     return normalized > np.float32(level)
+
+
+def liquid_mask(frames: np.ndarray, lo: np.ndarray, hi: np.ndarray, level: float = 0.6) -> np.ndarray:
+    """``threshold(normalize(frames, lo, hi), level)`` without the float copy: bool (T, H, W)."""
+    cut = lo + level * np.maximum(hi - lo, 1e-6)
+    out = np.empty(frames.shape, bool)
+    for t, frame in enumerate(frames):
+        np.greater(frame, frame.dtype.type(np.floor(cut[t])) if frame.dtype.kind in "ui" else cut[t], out=out[t])
+    return out

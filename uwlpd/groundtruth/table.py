@@ -8,6 +8,7 @@ behind it.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -67,7 +68,8 @@ def fit_table_plane(depth_mm: np.ndarray, camera: CameraModel, params: GroundTru
             ``min_plane_inliers`` (no table in view).
     """
     o3d = require("open3d", "core")
-    points, _ = backproject(depth_mm, camera)
+    stride = params.cluster_stride_px
+    points, _ = backproject(depth_mm[::stride, ::stride], _strided(camera, stride))
     if len(points) < 100:
         raise GroundTruthError(f"{where}: only {len(points)} pixels have depth; cannot fit the table plane")
     cloud = _voxel_cloud(points, params.plane_voxel_m)
@@ -103,51 +105,130 @@ def height_above_plane(depth_mm: np.ndarray, camera: CameraModel, plane: np.ndar
     return np.where(depth_mm > 0, dist, np.float32(np.nan))
 
 
-def find_target(depth_mm: np.ndarray, camera: CameraModel, plane: np.ndarray,
-                params: GroundTruthParams) -> tuple[int, int, int, int] | None:
-    """Image box ``(x0, y0, x1, y1)`` of the target container: the largest object cluster
-    above the plane whose lowest point touches it (the source is held in the air).
+@dataclass(frozen=True)
+class Target:
+    """The target container in one image.
+
+    Attributes:
+        box: ``(x0, y0, x1, y1)`` image box of its points, px.
+        keep: (H, W) bool, where liquid stays even on the table plane: the container's convex
+            hull (its inside may read as table depth) and the band of its columns above it (the
+            falling stream), both widened by ``lip_margin_px``.
     """
-    height = height_above_plane(depth_mm, camera, plane)
-    above = np.nan_to_num(height, nan=0.0) > params.container_min_height_m
+
+    box: tuple[int, int, int, int]
+    keep: np.ndarray
+
+
+def find_target(depth_mm: np.ndarray, camera: CameraModel, plane: np.ndarray,
+                params: GroundTruthParams) -> Target | None:
+    """The target container: the largest object cluster above the plane whose lowest point
+    touches it (the source is held in the air), with the touching clusters that overlap it.
+
+    Clustered on every ``cluster_stride_px``-th pixel; points higher than
+    ``container_max_height_m`` (the wall, people) are left out.
+    """
+    stride = params.cluster_stride_px
+    sub = depth_mm[::stride, ::stride]
+    h = np.nan_to_num(height_above_plane(sub, _strided(camera, stride), plane), nan=-1.0)
+    above = (h > params.container_min_height_m) & (h < params.container_max_height_m)
     if above.sum() < params.cluster_min_points:
         return None
-    points, pixels = backproject(np.where(above, depth_mm, 0).astype(np.uint16), camera)
+    points, pixels = backproject(np.where(above, sub, 0).astype(np.uint16), _strided(camera, stride))
     labels = _cluster(points, params)
-    best, best_size = None, 0
-    heights = height.reshape(-1)[pixels]
+    heights = h.reshape(-1)[pixels]
+    clusters = []
     for label in np.unique(labels[labels >= 0]):
-        members = labels == label
-        if heights[members].min() <= params.container_contact_m + params.container_min_height_m and members.sum() > best_size:
-            best, best_size = pixels[members], int(members.sum())
-    if best is None:
+        members = pixels[labels == label]
+        if heights[labels == label].min() <= params.container_contact_m + params.container_min_height_m:
+            v, u = np.divmod(members, sub.shape[1])
+            clusters.append((u * stride, v * stride))
+    if not clusters:
         return None
-    v, u = np.divmod(best, depth_mm.shape[1])
+    clusters.sort(key=lambda c: -len(c[0]))
+    us, vs = [clusters[0][0]], [clusters[0][1]]
+    box = _box(us[0], vs[0])
+    for u, v in clusters[1:]:
+        if _overlaps(box, _box(u, v), params.lip_margin_px):
+            us.append(u)
+            vs.append(v)
+    u_all, v_all = np.concatenate(us), np.concatenate(vs)
+    return Target(_box(u_all, v_all), _keep_mask(u_all, v_all, depth_mm.shape, params.lip_margin_px))
+
+
+def _box(u: np.ndarray, v: np.ndarray) -> tuple[int, int, int, int]:
     return int(u.min()), int(v.min()), int(u.max()), int(v.max())
+
+
+def _overlaps(a: tuple[int, int, int, int], b: tuple[int, int, int, int], margin: int) -> bool:
+    return not (b[0] > a[2] + margin or b[2] < a[0] - margin or b[1] > a[3] + margin or b[3] < a[1] - margin)
+
+
+def _keep_mask(u: np.ndarray, v: np.ndarray, shape: tuple[int, ...], margin: int) -> np.ndarray:
+    """Convex hull of the container's pixels, filled, plus the band above it, widened by ``margin``."""
+    import cv2
+
+    mask = np.zeros(shape[-2:], np.uint8)
+    hull = cv2.convexHull(np.stack([u, v], axis=1).astype(np.int32))
+    cv2.fillConvexPoly(mask, hull, 1)
+    x0, y0, x1, _ = _box(u, v)
+    rows_top = int(np.argmax(mask.any(axis=1)))
+    mask[: rows_top + 1, x0:x1 + 1] = 1
+    if margin > 0:
+        mask = cv2.dilate(mask, np.ones((2 * margin + 1, 2 * margin + 1), np.uint8))
+    del y0
+    return mask.astype(bool)
+
+
+def _strided(camera: CameraModel, stride: int) -> CameraModel:
+    """Intrinsics of the image subsampled by ``stride`` (pixel ``i`` of it is ``i * stride``)."""
+    if stride == 1:
+        return camera
+    return camera.model_copy(update={"fx": camera.fx / stride, "fy": camera.fy / stride,
+                                     "cx": camera.cx / stride, "cy": camera.cy / stride})
 
 
 def _cluster(points: np.ndarray, params: GroundTruthParams) -> np.ndarray:
     """DBSCAN labels (N,) of points, computed on a voxel grid and mapped back to every point."""
     o3d = require("open3d", "core")
-    keys = np.floor(points / params.plane_voxel_m).astype(np.int64)
-    _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
-    centres = points[first]
-    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(centres))  # type: ignore[attr-defined]
+    cells = np.floor(points / params.cluster_voxel_m).astype(np.int64)
+    cells -= cells.min(axis=0)
+    span = cells.max(axis=0) + 1
+    keys = (cells[:, 0] * span[1] + cells[:, 1]) * span[2] + cells[:, 2]
+    _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points[first]))  # type: ignore[attr-defined]
     labels = np.asarray(cloud.cluster_dbscan(eps=params.cluster_eps_m, min_points=params.cluster_min_points))  # type: ignore[attr-defined]
-    return labels[inverse.reshape(-1)]
+    return labels[inverse]
 
 
-def keep_region(box: tuple[int, int, int, int] | None, shape: tuple[int, int], margin_px: int) -> np.ndarray:
-    """(H, W) bool: where liquid is kept even on the table plane.
+def median_depth(frames: np.ndarray) -> np.ndarray:
+    """(H, W) uint16: per-pixel median of the readings of a few frames, ignoring 0 (no reading)."""
+    data = np.where(frames > 0, frames.astype(np.float32), np.nan)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # pixels with no reading in any frame
+        med = np.nanmedian(data, axis=0)
+    return np.nan_to_num(med, nan=0.0).astype(np.uint16)
 
-    The target container itself (its inside may read as table depth) and the band of its
-    columns above its lip, where the falling stream is; both widened by ``margin_px``.
+
+def drop_table(liquid: np.ndarray, depth_mm: np.ndarray, camera: CameraModel, plane: np.ndarray,
+               target: Target | None, params: GroundTruthParams) -> None:
+    """Clear, in place, the liquid pixels of one frame that lie on the table plane.
+
+    Pixels in the target's ``keep`` region stay. Only the liquid pixels are back-projected.
     """
-    band = np.zeros(shape, bool)
-    if box is not None:
-        x0, _, x1, y1 = box
-        band[: y1 + margin_px + 1, max(x0 - margin_px, 0): x1 + margin_px + 1] = True
-    return band
+    flat = liquid.reshape(-1)
+    idx = np.flatnonzero(flat)
+    if idx.size == 0:
+        return
+    w = liquid.shape[1]
+    v, u = np.divmod(idx, w)
+    z = depth_mm.reshape(-1)[idx].astype(np.float64) / 1000.0
+    n = plane
+    height = z * (n[0] * (u - camera.cx) / camera.fx + n[1] * (v - camera.cy) / camera.fy + n[2]) + n[3]
+    table = (z > 0) & (np.abs(height) <= params.table_tolerance_m)
+    if target is not None:
+        table &= ~target.keep[v, u]
+    flat[idx[table]] = False
 
 
 def on_table(height_m: np.ndarray, tolerance_m: float) -> np.ndarray:

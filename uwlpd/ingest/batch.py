@@ -78,15 +78,17 @@ class IngestOptions:
     overwrite: bool = False
     params: GroundTruthParams = field(default_factory=GroundTruthParams)
     info: DatasetInfo | None = None
+    topics: dict[str, str | None] = field(default_factory=dict)
 
 
 def ingest_one(path: str, dataset_url: str, calibration: CalibrationMeta, params: GroundTruthParams,
-               overwrite: bool) -> TrialOutcome:
+               overwrite: bool, topics: dict[str, str | None]) -> TrialOutcome:
     """Convert one recording and write its trial (runs in a worker)."""
     start = time.perf_counter()
     try:
         with DatasetWriter.open(dataset_url) as writer:
-            converted = convert_recording(path, calibration, params, vocabulary=writer.info.vocabulary)
+            converted = convert_recording(path, calibration, params, vocabulary=writer.info.vocabulary,
+                                          topics=topics)
             write_start = time.perf_counter()
             writer.add_trial(converted.meta, converted.arrays, overwrite=overwrite)
         timings = {**converted.timings_s, "write": time.perf_counter() - write_start}
@@ -180,7 +182,7 @@ def _plan(paths: list[str], url: str, options: IngestOptions) -> tuple[list[str]
 
 
 def _run(paths: list[str], url: str, meta: CalibrationMeta, options: IngestOptions) -> Iterator[TrialOutcome]:
-    args = (url, meta, options.params, options.overwrite)
+    args = (url, meta, options.params, options.overwrite, options.topics)
     if options.scheduler:
         yield from _run_dask(paths, args, options.scheduler)
     elif options.workers <= 1 or len(paths) <= 1:
@@ -232,7 +234,8 @@ def _ingest_via_zarr(paths: list[str], calibration_path: str, url: str, options:
             info = options.info or DatasetInfo(name=os.path.splitext(os.path.basename(url))[0] or "uwlpd")
         todo = [p for p in paths if _sidecar_id(p) not in done]
         stage_options = IngestOptions(format="zarr", workers=options.workers, scheduler=options.scheduler,
-                                      keep_going=options.keep_going, params=options.params, info=info)
+                                      keep_going=options.keep_going, params=options.params, info=info,
+                                      topics=options.topics)
         failure: IngestError | None = None
         try:
             report = ingest(todo, calibration_path, stage_url, stage_options, progress)

@@ -75,9 +75,11 @@ def trial_meta_of(recording: Recording, vocabulary: dict[str, list[str | int]] |
 
 def convert_recording(
     path: str, calibration: CalibrationMeta, params: GroundTruthParams | None = None, *,
-    vocabulary: dict[str, list[str | int]] | None = None,
+    vocabulary: dict[str, list[str | int]] | None = None, topics: dict[str, str | None] | None = None,
 ) -> ConvertedTrial:
     """Read, synchronise and label one robot recording.
+
+    ``topics`` overrides the stream choice: ``{"color": "/cam/rgb", "depth": None, ...}``.
 
     Raises:
         RecordingError (and subclasses), MetadataError, GroundTruthError.
@@ -85,7 +87,9 @@ def convert_recording(
     params = params or GroundTruthParams()
     timings: dict[str, float] = {}
     start = time.perf_counter()
-    recording = open_recording(path)
+    topics = topics or {}
+    recording = open_recording(path, color_topic=topics.get("color"), depth_topic=topics.get("depth"),
+                               thermal_topic=topics.get("thermal"))
     meta = trial_meta_of(recording, vocabulary)
     timings["decode"] = time.perf_counter() - start
     _check_sizes(recording, calibration)
@@ -122,9 +126,9 @@ def _check_sizes(recording: Recording, calibration: CalibrationMeta) -> None:
 
 def _inputs(meta: RobotTrialMeta, calibration: CalibrationMeta, depth: np.ndarray, counts: np.ndarray) -> GroundTruthInputs:
     camera: CameraModel = meta.color_camera  # type: ignore[assignment]
-    thermal_c = counts.astype(np.float32) * np.float32(THERMAL_SCALE_FACTOR) + np.float32(THERMAL_ADD_OFFSET)
     return GroundTruthInputs(
-        depth_mm=depth, thermal_c=thermal_c, affine=np.asarray(calibration.affine), camera=camera,
+        depth_mm=depth, thermal=counts, affine=np.asarray(calibration.affine), camera=camera,
+        scale_factor=THERMAL_SCALE_FACTOR, add_offset=THERMAL_ADD_OFFSET,
         moving_target=meta.variables.motion == "high", onset_frame=meta.onset_frame, near_m=meta.near_m,
     )
 

@@ -28,6 +28,6 @@ def decode_stream(role: str, topic: str, msgtype: str, messages: Sequence[ImageH
             image = compressed_image(msg.data, msg.encoding, at)
         else:
             image = raw_image(msg.data, msg.height, msg.width, msg.encoding, msg.step, msg.bigendian, at)
-        frames.append(convert(role, image, msg.encoding))
+        frames.append(convert(role, image, "rgb8" if msgtype == COMPRESSED else msg.encoding))
     stamps, ordered = sort_by_stamp([m.stamp_ns for m in messages], frames)
     return ImageStream(role, topic, messages[0].encoding if messages else "", stamps, stack_frames(ordered, at))

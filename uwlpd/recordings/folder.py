@@ -52,7 +52,10 @@ def _rows(path: str) -> dict[str, list[tuple[int, str]]]:
         reader = csv.DictReader(fh)
         if reader.fieldnames is None or any(f not in reader.fieldnames for f in FIELDS):
             raise CorruptRecordingError(f"{table}: expected the columns {','.join(FIELDS)}")
-        for line, row in enumerate(reader, start=2):
+        for row in reader:
+            line = reader.line_num
+            if not row.get("stream") or not row.get("path"):
+                raise CorruptRecordingError(f"{table} line {line}: a row needs a stream and a path")
             try:
                 out[row["stream"]].append((int(row["stamp_ns"]), row["path"]))
             except (TypeError, ValueError):

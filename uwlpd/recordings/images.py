@@ -6,6 +6,7 @@ counts. Raw payloads are viewed with ``np.frombuffer`` (no copy) wherever the la
 
 from __future__ import annotations
 
+import struct
 from typing import Any
 
 import cv2
@@ -78,11 +79,22 @@ def raw_image(
 def compressed_image(data: Any, fmt: str, where: str) -> np.ndarray:
     """Decode a ``sensor_msgs/CompressedImage`` payload (png or jpeg; compressedDepth png)."""
     buffer = np.frombuffer(data, dtype=np.uint8)
-    if "compresseddepth" in fmt.lower():
-        buffer = buffer[12:]  # compressedDepth prefixes a 12-byte config header
+    low = fmt.lower()
+    quantization: tuple[float, float] | None = None
+    if "compresseddepth" in low:
+        if len(buffer) < 12:
+            raise UnsupportedEncodingError(f"{where}: compressedDepth payload shorter than its 12-byte header")
+        _, depth_a, depth_b = struct.unpack_from("<iff", buffer, 0)
+        quantization = (depth_a, depth_b) if "32fc1" in low else None
+        buffer = buffer[12:]
     image = cv2.imdecode(buffer, cv2.IMREAD_UNCHANGED)
     if image is None:
         raise UnsupportedEncodingError(f"{where}: cannot decode compressed image of format {fmt!r}")
+    if quantization is not None:  # 32FC1 compressedDepth stores q = A / depth_m + B
+        q = image.astype(np.float32)
+        depth_a, depth_b = quantization
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(q > 0, np.float32(depth_a) / (q - np.float32(depth_b)), np.float32(0.0)).astype(np.float32)
     if image.ndim == 3:
         order = cv2.COLOR_BGRA2RGB if image.shape[2] == 4 else cv2.COLOR_BGR2RGB
         image = cv2.cvtColor(image, order)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 from collections.abc import Callable, Mapping
 
-from uwlpd.errors import RecordingError
+from uwlpd.errors import RecordingError, RecordingNotFoundError
 from uwlpd.recordings.base import Recording
 from uwlpd.recordings.folder import is_folder_capture, read_folder
 from uwlpd.recordings.mcap import read_mcap
@@ -37,7 +37,7 @@ def reader_for(path: str) -> Reader:
     if os.path.isdir(path):
         raise RecordingError(f"{path}: a directory without timestamps.csv, .mcap or .bag is not a recording")
     if not os.path.isfile(path):
-        raise RecordingError(f"{path}: no such recording")
+        raise RecordingNotFoundError(f"{path}: no such recording")
     suffix = os.path.splitext(path)[1].lower()
     if suffix in READERS:
         return READERS[suffix]
