@@ -1,0 +1,119 @@
+"""Benchmark: one 450-frame synthetic MCAP trial through the full pipeline into Zarr.
+
+Compared with the floor measured in the same run: reading the same MCAP and writing the same
+arrays with the same codecs, no ground truth. Then the aggregate rate of ``uwlpd ingest`` with
+2 worker processes on two such trials.
+
+    .venv/bin/python tools/bench_ingest.py [--frames 450] [--keep DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from uwlpd.calib.calibrate import calibrate_path, save_calibration
+from uwlpd.ingest.batch import IngestOptions, ingest
+from uwlpd.ingest.trial import convert_recording
+from uwlpd.recordings import open_recording
+from uwlpd.store.dataset import create_dataset
+from uwlpd.store.examples import robot_meta
+from uwlpd.synth.calibration import CalibrationParams, write_calibration_recording
+from uwlpd.synth.robot import random_trial_params, write_robot_trial
+
+FPS = 30.0
+
+
+def make_inputs(root: Path, frames: int) -> tuple[list[Path], Path]:
+    trials = []
+    for i in range(2):
+        params = random_trial_params(i, 11, frames=frames)
+        params = params.model_copy(update={"variables": params.variables.model_copy(
+            update={"fill": 90, "trajectory": "dump", "motion": "moderate"})})
+        trials.append(write_robot_trial(root / "raw", params))
+    board = write_calibration_recording(root / "cal", CalibrationParams())
+    calib = root / "calib.json"
+    save_calibration(calibrate_path(str(board)), str(calib))
+    return trials, calib
+
+
+def floor_once(recording: Path, out: Path) -> float:
+    start = time.perf_counter()
+    rec = open_recording(recording)
+    n = min(len(rec.color), len(rec.depth), len(rec.thermal))
+    arrays = {
+        "time_ns": rec.color.stamps_ns[:n], "color": rec.color.frames[:n], "depth": rec.depth.frames[:n],
+        "thermal": rec.thermal.frames[:n], "labels/liquid": np.zeros(rec.depth.frames[:n].shape, np.uint8),
+        "labels/valid": np.ones(rec.depth.frames[:n].shape, np.uint8),
+    }
+    with create_dataset(out, {"name": "floor"}) as writer:
+        writer.add_trial(robot_meta("floor", np.random.default_rng(0)), arrays)
+    return time.perf_counter() - start
+
+
+def pipeline_once(recording: Path, calib: Path, out: Path) -> tuple[float, dict[str, float]]:
+    from uwlpd.calib.calibrate import load_calibration
+
+    meta, _, _ = load_calibration(str(calib))
+    start = time.perf_counter()
+    converted = convert_recording(str(recording), meta)
+    write = time.perf_counter()
+    with create_dataset(out, {"name": "pipeline"}) as writer:
+        writer.add_trial(converted.meta, converted.arrays)
+    done = time.perf_counter()
+    return done - start, {**converted.timings_s, "write": done - write}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--frames", type=int, default=450)
+    parser.add_argument("--repeat", type=int, default=2)
+    parser.add_argument("--keep", type=Path, default=None, help="Reuse/keep generated inputs here.")
+    args = parser.parse_args()
+    root = args.keep or Path(tempfile.mkdtemp(prefix="bench-ingest-"))
+    trials = sorted((root / "raw").glob("*")) if (root / "calib.json").exists() else []
+    calib = root / "calib.json"
+    if len(trials) < 2:
+        t0 = time.perf_counter()
+        trials, calib = make_inputs(root, args.frames)
+        print(f"generated 2 trials of {args.frames} frames + calibration in {time.perf_counter() - t0:.1f} s")
+    recording = next(trials[0].glob("*.mcap"))
+    work = Path(tempfile.mkdtemp(prefix="bench-ingest-out-"))
+    try:
+        floors, pipes, stages = [], [], []
+        for k in range(args.repeat):  # interleaved so drift on a shared machine hits both alike
+            floors.append(floor_once(recording, work / f"floor{k}.zarr"))
+            seconds, timing = pipeline_once(recording, calib, work / f"pipe{k}.zarr")
+            pipes.append(seconds)
+            stages.append(timing)
+        floor, pipe = min(floors), min(pipes)
+        duration = args.frames / FPS
+        print(f"\ntrial: {args.frames} frames ({duration:.0f} s at 30 Hz), color 640x480, thermal 640x512")
+        print(f"floor (read MCAP + write arrays):  {floor:6.2f} s   runs: {', '.join(f'{x:.2f}' for x in floors)}")
+        print(f"full pipeline:                     {pipe:6.2f} s   runs: {', '.join(f'{x:.2f}' for x in pipes)}")
+        print(f"ratio pipeline / floor:            {pipe / floor:6.2f}x   (target <= 1.5x)")
+        best = stages[int(np.argmin(pipes))]
+        print("\nstage times of the best pipeline run (s):")
+        for name, value in best.items():
+            print(f"  {name:34s} {value:6.2f}")
+        start = time.perf_counter()
+        ingest([str(t) for t in trials], str(calib), str(work / "two.zarr"), IngestOptions(workers=2))
+        wall = time.perf_counter() - start
+        per_trial = wall / len(trials)
+        print(f"\n2 workers, {len(trials)} trials: {wall:.2f} s wall, {per_trial:.2f} s per {duration:.0f} s trial"
+              f" = {duration / per_trial:.2f}x real time (target >= 2x)")
+        print(f"median floor {statistics.median(floors):.2f} s, median pipeline {statistics.median(pipes):.2f} s")
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+        if args.keep is None:
+            shutil.rmtree(root, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()
