@@ -1,59 +1,84 @@
-"""The demo job: build a small dataset from generated data, query it, describe it."""
+"""The demo job on built-in synthetic data: synth -> calibrate -> ingest -> query -> show."""
 
 from __future__ import annotations
 
 import os
+import shutil
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from pathlib import Path
 
-import numpy as np
-
+from uwlpd.calib.calibrate import calibrate_path, save_calibration
+from uwlpd.calib.overlay import write_overlay
+from uwlpd.ingest.batch import IngestOptions, IngestReport, TrialOutcome, ingest
 from uwlpd.meta.dataset import DatasetInfo
-from uwlpd.store.dataset import create_dataset, open_dataset
-from uwlpd.store.examples import robot_arrays, robot_meta, sim_arrays, sim_meta
+from uwlpd.show import trial_panel, write_png
+from uwlpd.store.dataset import open_dataset
+from uwlpd.synth.calibration import CalibrationParams as BoardParams
+from uwlpd.synth.calibration import write_calibration_recording
+from uwlpd.synth.robot import random_trial_params, write_robot_trial
 
-DEMO_QUERY = 'source == "mug" and fill >= 60 and motion != "high"'
+DEMO_QUERY = 'source == "mug" or fill >= 60'
 
 
 @dataclass
 class DemoResult:
     """Where the demo put things and what its query found."""
 
-    zarr_path: str
-    hdf5_path: str
+    out_dir: str
+    dataset: str
+    calibration: str
+    report: IngestReport
     query: str
     matches: list[str]
+    images: list[str] = field(default_factory=list)
 
 
-def run_demo(out_dir: str, *, robot_trials: int = 12, sim_trials: int = 4, frames: int = 16,
-             seed: int = 0, progress: Callable[[int], None] | None = None) -> DemoResult:
-    """Write a Zarr dataset of generated trials, convert it to HDF5, and query it.
+def run_demo(
+    out_dir: str, *, trials: int = 4, frames: int = 60, scale: float = 0.5, seed: int = 0, workers: int = 2,
+    progress: Callable[[str], None] | None = None,
+) -> DemoResult:
+    """Generate recordings, calibrate, ingest them into a Zarr dataset, query it, draw a frame.
 
     Args:
-        out_dir: directory for the outputs (created; an earlier demo there is replaced).
-        robot_trials, sim_trials, frames: size of the dataset.
-        seed: random seed of the variables and arrays.
-        progress: called with 1 after each trial is written.
+        out_dir: directory for everything (an earlier demo there is replaced).
+        trials, frames, scale: size of the synthetic recordings (scale 1 = 640x480).
+        seed: seed of the recordings. workers: ingest processes.
+        progress: called with a short message after each stage.
     """
-    from uwlpd.store.convert import convert_dataset
-
-    os.makedirs(out_dir, exist_ok=True)
-    zarr_path = os.path.join(out_dir, "demo.zarr")
-    hdf5_path = os.path.join(out_dir, "demo.h5")
-    rng = np.random.default_rng(seed)
-    info = DatasetInfo(name="uwlpd-demo", description="generated arrays, not a physical scene")
-    with create_dataset(zarr_path, info, overwrite=True) as writer:
-        for i in range(robot_trials):
-            fill = [60, 90, 30, 0][i % 4]
-            meta = robot_meta(f"robot-{i:03d}", rng, source=["mug", "cup", "bottle"][i % 3], fill=fill)
-            writer.add_trial(meta, robot_arrays(frames, 96, 128, seed=seed + i))
-            progress(1) if progress else None
-        for i in range(sim_trials):
-            writer.add_trial(sim_meta(f"sim-{i:03d}", rng), sim_arrays(frames, 96, 128, seed=seed + i))
-            progress(1) if progress else None
-    if os.path.exists(hdf5_path):
-        os.remove(hdf5_path)
-    convert_dataset(zarr_path, hdf5_path)
-    with open_dataset(hdf5_path) as ds:
+    say = progress or (lambda _m: None)
+    root = Path(out_dir)
+    for name in ("raw", "calibration", "dataset.zarr", "images"):
+        shutil.rmtree(root / name, ignore_errors=True)
+    (root / "images").mkdir(parents=True, exist_ok=True)
+    recordings = []
+    for i in range(trials):
+        params = random_trial_params(i, seed, frames=frames, scale=scale)
+        fill = [90, 60, 30, 0][i % 4]
+        variables = params.variables.model_copy(update={"fill": fill, "trajectory": ["dump", "hold", "partial"][i % 3]})
+        recordings.append(str(write_robot_trial(root / "raw", params.model_copy(update={"variables": variables}))))
+    say(f"wrote {trials} synthetic recordings under {root / 'raw'}")
+    board = write_calibration_recording(root / "calibration", BoardParams(scale=scale, poses=6, frames_per_pose=2))
+    result = calibrate_path(str(board))
+    calib = str(root / "calibration" / "calib.json")
+    save_calibration(result, calib)
+    overlay = str(root / "images" / "calibration-overlay.png")
+    write_overlay(str(board), result, overlay)
+    say(f"calibrated: RMSE {result.meta.rmse_px:.2f} px over {len(result.fit.used)} views")
+    dataset = str(root / "dataset.zarr")
+    info = DatasetInfo(name="uwlpd-demo", description="synthetic robot pouring trials")
+    report = ingest(recordings, calib, dataset, IngestOptions(workers=workers, info=info),
+                    progress=lambda o: say(_outcome(o)))
+    with open_dataset(dataset) as ds:
         matches = ds.query(DEMO_QUERY)
-    return DemoResult(zarr_path, hdf5_path, DEMO_QUERY, matches)
+        images = [overlay]
+        for tid in matches[:2]:
+            trial = ds.trials[tid]
+            path = str(root / "images" / f"{tid}.png")
+            write_png(path, trial_panel(ds, trial, len(trial) * 3 // 4))
+            images.append(path)
+    return DemoResult(os.fspath(root), dataset, calib, report, DEMO_QUERY, matches, images)
+
+
+def _outcome(outcome: TrialOutcome) -> str:
+    return f"ingested {outcome.trial_id}: {outcome.status} ({outcome.frames} frames, {outcome.seconds:.1f} s)"

@@ -1,34 +1,40 @@
-"""``uwlpd demo``: the main job end to end on built-in generated data."""
+"""``uwlpd demo``: the main job end to end on built-in synthetic data."""
 
 from __future__ import annotations
 
 import click
-from tqdm import tqdm
 
 from uwlpd.cli.common import handle_errors
 from uwlpd.cli.dataset import describe
-from uwlpd.demo import run_demo
 from uwlpd.store.dataset import open_dataset
 
 
 @click.command("demo")
 @click.option("-o", "--out", "out_dir", default="uwlpd-demo", show_default=True,
               type=click.Path(file_okay=False), help="Directory for the demo's outputs.")
+@click.option("--trials", default=4, show_default=True, help="Synthetic recordings to make.")
+@click.option("--frames", default=60, show_default=True, help="Frames per recording (30 Hz).")
+@click.option("--scale", default=0.5, show_default=True, help="Image size (1 = 640x480 color).")
 @click.option("--seed", default=0, show_default=True, help="Random seed.")
+@click.option("--workers", default=2, show_default=True, help="Ingest worker processes.")
 @handle_errors
-def demo(out_dir: str, seed: int) -> None:
-    """Build a small dataset from generated data, convert it, query it and describe it."""
-    robot, sim = 12, 4
-    with tqdm(total=robot + sim, desc="write trials", unit="trial", disable=None) as bar:
-        result = run_demo(out_dir, robot_trials=robot, sim_trials=sim, seed=seed, progress=bar.update)
-    with open_dataset(result.zarr_path) as ds:
-        click.echo(describe(ds))
+def demo(out_dir: str, trials: int, frames: int, scale: float, seed: int, workers: int) -> None:
+    """Synthesize recordings, calibrate, ingest, query and draw: the whole pipeline."""
+    from uwlpd.demo import run_demo
+
+    result = run_demo(out_dir, trials=trials, frames=frames, scale=scale, seed=seed, workers=workers,
+                      progress=lambda message: click.echo(f"- {message}"))
+    with open_dataset(result.dataset) as ds:
+        click.echo("\n" + describe(ds))
     click.echo(f"\nquery: {result.query}")
     click.echo(f"  {len(result.matches)} matching trials: {', '.join(result.matches) or '(none)'}")
     click.echo("\noutputs:")
-    click.echo(f"  Zarr dataset: {result.zarr_path}")
-    click.echo(f"  HDF5 copy:    {result.hdf5_path}")
-    click.echo(f"try: uwlpd query {result.zarr_path} 'fill >= 60' --format ids")
+    click.echo(f"  recordings:   {result.out_dir}/raw/")
+    click.echo(f"  calibration:  {result.calibration}")
+    click.echo(f"  dataset:      {result.dataset}")
+    for image in result.images:
+        click.echo(f"  image:        {image}")
+    click.echo(f"try: uwlpd query {result.dataset} 'fill >= 60' --format ids")
 
 
 def register(group: click.Group) -> None:
