@@ -183,17 +183,22 @@ class TrialRenderer:
             yield self.frame(k)
 
     def near_m(self) -> float:
-        """A depth (m, color frame) between the farthest lid point and the nearest target point."""
+        """A depth (m, color frame) between the farthest point of the source and the nearest point
+        where the target's liquid can be seen (its floor, which the depth camera reads through it).
+
+        The warm lid's heat, registered with the affine of the table depth, lands a few pixels
+        off the lid (parallax), on the source's body; the filter must cover the whole source.
+        """
         tg, s, sc = self.scene.target, self.scene.source, self.scene
         ang = np.linspace(0, 2 * np.pi, 64, endpoint=False)
         rim = np.stack(
-            [tg.radius_top_m * np.cos(ang), tg.radius_top_m * np.sin(ang), np.full_like(ang, tg.height_m)], 1
+            [tg.radius_bottom_m * np.cos(ang), tg.radius_bottom_m * np.sin(ang), np.zeros_like(ang)], 1
         )
         target_near = float(self.rig.color.project(rim)[1].min())
         lid_far = 0.0
         for tilt in np.unique(np.round(sc.timeline.tilt_deg[::30])):
             rot, base = sc.source_pose(float(tilt))
-            for z in (s.height_m - LID_BAND_M, s.height_m):
+            for z in np.linspace(0.0, s.height_m, 6):
                 ring = np.stack(
                     [s.radius_top_m * np.cos(ang), s.radius_top_m * np.sin(ang), np.full_like(ang, z)], 1
                 )

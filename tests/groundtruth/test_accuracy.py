@@ -1,0 +1,120 @@
+"""Ground truth against the generator's truth: accuracy, and every step earning its place.
+
+Each phenomenon is switched on alone in a small synthetic trial (half size, 90 frames); the
+pipeline runs with and without the step that exists for it, using a calibration computed
+from a synthetic board recording.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from uwlpd.calib.calibrate import CalibrationResult, calibrate_path
+from uwlpd.groundtruth import GroundTruthParams
+from uwlpd.ingest.trial import convert_recording
+from uwlpd.synth.calibration import CalibrationParams as BoardParams
+from uwlpd.synth.calibration import write_calibration_recording
+from uwlpd.synth.robot import random_trial_params, write_robot_trial
+from uwlpd.synth.scene import Phenomena
+from uwlpd.synth.truth import load_truth
+
+SCALE, FRAMES = 0.5, 90
+
+SCENES = {
+    "plain": ({"late_onset": True, "noise": True}, {}),
+    "spill": ({"late_onset": True, "noise": True, "spill": True}, {}),
+    "lid": ({"late_onset": True, "noise": True, "lid": True}, {}),
+    "person": ({"late_onset": True, "noise": True}, {"motion": "moderate"}),
+    "empty": ({"late_onset": True, "noise": True}, {"fill": 0}),
+}
+
+
+@dataclass
+class Scene:
+    recording: Path
+    truth: np.ndarray  # (T, H, W) bool, on the trial's frames
+
+
+@pytest.fixture(scope="module")
+def calibration(tmp_path_factory: pytest.TempPathFactory) -> CalibrationResult:
+    board = write_calibration_recording(tmp_path_factory.mktemp("board"), BoardParams(scale=SCALE, poses=6))
+    return calibrate_path(str(board))
+
+
+@pytest.fixture(scope="module")
+def scenes(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    out = tmp_path_factory.mktemp("scenes")
+    paths = {}
+    for i, (name, (phenomena, variables)) in enumerate(SCENES.items()):
+        params = random_trial_params(i, 7, frames=FRAMES, scale=SCALE, phenomena=Phenomena(**phenomena))
+        update = {"source": "cup", "target": "bowl", "fill": 90, "trajectory": "dump", "motion": "minimal", **variables}
+        params = params.model_copy(update={"trial_id": f"scene-{name}",
+                                           "variables": params.variables.model_copy(update=update)})
+        paths[name] = write_robot_trial(out, params)
+    return paths
+
+
+def labels(recording: Path, calibration: CalibrationResult, **params: object) -> tuple[np.ndarray, np.ndarray]:
+    """(predicted, true) visible-liquid masks on the trial's frames."""
+    converted = convert_recording(str(recording), calibration.meta, GroundTruthParams(**params))  # type: ignore[arg-type]
+    truth = load_truth(recording / "truth.npz")
+    index = np.searchsorted(truth.color_stamp_ns, converted.arrays["time_ns"])
+    assert (truth.color_stamp_ns[index] == converted.arrays["time_ns"]).all()
+    assert truth.liquid is not None
+    return converted.arrays["labels/liquid"].astype(bool), truth.liquid[index].astype(bool)
+
+
+def mean_iou(pred: np.ndarray, true: np.ndarray) -> float:
+    """Mean IoU over the frames that have liquid in the truth."""
+    frames = np.flatnonzero(true.reshape(len(true), -1).any(axis=1))
+    assert frames.size > 0
+    return float(np.mean([(pred[t] & true[t]).sum() / (pred[t] | true[t]).sum() for t in frames]))
+
+
+def pooled_iou(pred: np.ndarray, true: np.ndarray) -> float:
+    """IoU of all frames together (false liquid in frames without liquid counts too)."""
+    return float((pred & true).sum() / max((pred | true).sum(), 1))
+
+
+def test_accuracy_on_a_plain_trial(scenes: dict[str, Path], calibration: CalibrationResult) -> None:
+    pred, true = labels(scenes["plain"], calibration)
+    # Measured 0.88 at half size: the 2 cm thermal-color baseline shifts the stream by about a
+    # pixel and lets the thermal camera see over the container's front lip (docs/pipeline.md).
+    assert mean_iou(pred, true) >= 0.86
+    no_liquid = ~true.reshape(len(true), -1).any(axis=1)
+    assert no_liquid.any() and float((~pred[no_liquid]).mean()) >= 0.999  # before onset: (almost) empty
+
+
+def test_empty_trial_is_empty(scenes: dict[str, Path], calibration: CalibrationResult) -> None:
+    pred, true = labels(scenes["empty"], calibration)
+    assert not true.any()
+    assert float((pred == true).mean()) >= 0.99 and not pred.any()
+    without, _ = labels(scenes["empty"], calibration, use_onset=False)
+    assert float((without == true).mean()) < 0.99  # without onset the warmest things become "liquid"
+
+
+def test_table_removal_earns_its_place(scenes: dict[str, Path], calibration: CalibrationResult) -> None:
+    base = mean_iou(*labels(scenes["plain"], calibration))
+    with_step = mean_iou(*labels(scenes["spill"], calibration))
+    without = mean_iou(*labels(scenes["spill"], calibration, use_table=False))
+    assert without < with_step - 0.1 and with_step >= base - 0.02
+
+
+def test_depth_filter_earns_its_place(scenes: dict[str, Path], calibration: CalibrationResult) -> None:
+    base = mean_iou(*labels(scenes["plain"], calibration))
+    with_step = mean_iou(*labels(scenes["lid"], calibration))
+    without = mean_iou(*labels(scenes["lid"], calibration, use_depth_filter=False))
+    assert without < with_step - 0.05 and with_step >= base - 0.02
+
+
+@pytest.mark.parametrize("scene", ["plain", "person"])
+def test_onset_earns_its_place(scenes: dict[str, Path], calibration: CalibrationResult, scene: str) -> None:
+    """Late onset, alone and with a warm person in the background: frames before the liquid."""
+    with_step = pooled_iou(*labels(scenes[scene], calibration))
+    without = pooled_iou(*labels(scenes[scene], calibration, use_onset=False))
+    assert without < with_step - 0.05
+    assert with_step >= pooled_iou(*labels(scenes["plain"], calibration)) - 0.02
