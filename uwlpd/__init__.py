@@ -2,8 +2,8 @@
 
 __version__ = "0.1.0"
 
-from uwlpd.errors import UwlpdError  # noqa: E402
-from uwlpd.meta import (  # noqa: E402
+from uwlpd.errors import UwlpdError
+from uwlpd.meta import (
     FORMAT_VERSION,
     CalibrationMeta,
     DatasetInfo,
@@ -11,7 +11,7 @@ from uwlpd.meta import (  # noqa: E402
     SimTrialMeta,
     parse_trial_meta,
 )
-from uwlpd.store import Dataset, DatasetWriter, Trial, create_dataset, open_dataset  # noqa: E402
+from uwlpd.store import Dataset, DatasetWriter, Trial, create_dataset, open_dataset
 
 __all__ = [
     "FORMAT_VERSION", "CalibrationMeta", "Dataset", "DatasetInfo", "DatasetWriter", "RobotTrialMeta",

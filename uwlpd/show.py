@@ -27,7 +27,7 @@ def colorize(values: np.ndarray, valid: np.ndarray, lo: float, hi: float, cmap: 
     scaled = np.clip((values.astype(np.float32) - lo) / max(hi - lo, 1e-6), 0, 1)
     rgb = cv2.cvtColor(cv2.applyColorMap((scaled * 255).astype(np.uint8), cmap), cv2.COLOR_BGR2RGB)
     rgb[~valid.astype(bool)] = 0
-    return rgb
+    return np.asarray(rgb, np.uint8)
 
 
 def _label(image: np.ndarray, text: str) -> np.ndarray:

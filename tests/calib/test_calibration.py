@@ -9,7 +9,13 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from uwlpd.calib.calibrate import CalibrationParams, calibrate, calibrate_path, load_calibration, save_calibration
+from uwlpd.calib.calibrate import (
+    CalibrationParams,
+    calibrate,
+    calibrate_path,
+    load_calibration,
+    save_calibration,
+)
 from uwlpd.calib.detect import orient_like
 from uwlpd.calib.fit import apply_affine, fit_affine, fit_frames, rmse
 from uwlpd.calib.sources import BoardFrame, frames_from_folder
@@ -80,7 +86,8 @@ def test_synthetic_board_recovers_true_affine(board_recording: Path) -> None:
     assert len(result.frames_without_board) >= 3  # gap frames with the board out of view
     fitted = np.asarray(result.meta.affine)
     # at the detected corners (the board's depth) the fitted map is the true one within 0.5 px RMS
-    assert rmse(fitted, result.points_thermal, apply_affine(truth.affine_thermal_to_color, result.points_thermal)) <= 0.5
+    true_points = apply_affine(truth.affine_thermal_to_color, result.points_thermal)
+    assert rmse(fitted, result.points_thermal, true_points) <= 0.5
     # and so it is over the whole thermal image (a 9x9 grid of points, extrapolating past the board)
     w, h = result.meta.thermal_size
     probe = np.stack(np.meshgrid(np.linspace(0, w, 9), np.linspace(0, h, 9)), -1).reshape(-1, 2)
@@ -105,7 +112,7 @@ def test_too_few_boards_names_the_frames() -> None:
 
 
 def test_fit_worse_than_limit_is_an_error(board_recording: Path) -> None:
-    with pytest.raises(CalibrationError, match="above the limit of 0.01 px"):
+    with pytest.raises(CalibrationError, match=r"above the limit of 0\.01 px"):
         calibrate_path(str(board_recording), CalibrationParams(max_rmse_px=0.01))
 
 

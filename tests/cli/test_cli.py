@@ -94,8 +94,11 @@ def test_schemas_check(tmp_path: Path) -> None:
 
 
 def test_demo(tmp_path: Path) -> None:
-    code, out, _ = run("demo", "-o", str(tmp_path / "demo"))
+    out = tmp_path / "demo"
+    code, stdout, _ = run("demo", "-o", str(out), "--trials", "2", "--frames", "40", "--workers", "1")
     assert code == 0
-    assert "matching trials" in out and str(tmp_path / "demo" / "demo.zarr") in out
-    with uwlpd.open_dataset(tmp_path / "demo" / "demo.h5") as h5:
-        assert len(h5.trial_ids) == 16
+    assert "matching trials" in stdout and str(out / "dataset.zarr") in stdout
+    with uwlpd.open_dataset(out / "dataset.zarr") as ds:
+        assert len(ds.trial_ids) == 2 and ds.calibration_ids
+        assert ds.trials[ds.trial_ids[0]].labels.liquid[:].any()  # fill 90: there is liquid
+    assert (out / "images" / "calibration-overlay.png").stat().st_size > 1000

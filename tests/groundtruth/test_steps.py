@@ -11,8 +11,22 @@ import pytest
 from uwlpd.errors import GroundTruthError
 from uwlpd.groundtruth import GroundTruthParams
 from uwlpd.groundtruth.depth_filter import depth_filter, near_mask
-from uwlpd.groundtruth.normalize import detect_onset, frame_ranges, liquid_mask, normalize, onset_ranges, threshold
-from uwlpd.groundtruth.table import backproject, drop_table, find_target, fit_table_plane, height_above_plane, on_table
+from uwlpd.groundtruth.normalize import (
+    detect_onset,
+    frame_ranges,
+    liquid_mask,
+    normalize,
+    onset_ranges,
+    threshold,
+)
+from uwlpd.groundtruth.table import (
+    backproject,
+    drop_table,
+    find_target,
+    fit_table_plane,
+    height_above_plane,
+    on_table,
+)
 from uwlpd.meta import CameraModel
 
 

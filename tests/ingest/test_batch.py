@@ -91,7 +91,9 @@ def test_without_keep_going_the_run_stops(recordings: list[Path], calibration: P
     assert validate_dataset(str(out)).ok
 
 
-def test_resume_skips_finished_and_existing_is_an_error(recordings: list[Path], calibration: Path, tmp_path: Path) -> None:
+def test_resume_skips_finished_and_existing_is_an_error(
+    recordings: list[Path], calibration: Path, tmp_path: Path
+) -> None:
     out = tmp_path / "ds.zarr"
     paths = [str(p) for p in recordings[:3]]
     ingest(paths[:1], str(calibration), str(out))
@@ -115,7 +117,8 @@ def test_hdf5_output(recordings: list[Path], calibration: Path, tmp_path: Path) 
 def test_cli_ingest_and_show(recordings: list[Path], calibration: Path, tmp_path: Path) -> None:
     out = tmp_path / "ds.zarr"
     runner = CliRunner()
-    result = runner.invoke(cli, ["ingest", *map(str, recordings[:2]), "--calibration", str(calibration), "-o", str(out)])
+    args = ["ingest", *map(str, recordings[:2]), "--calibration", str(calibration), "-o", str(out)]
+    result = runner.invoke(cli, args)
     assert result.exit_code == 0, result.output
     assert "2 written, 0 skipped, 0 failed" in result.stdout
     png = tmp_path / "show.png"

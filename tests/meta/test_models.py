@@ -40,7 +40,7 @@ def test_unknown_value_names_field_and_allowed_values() -> None:
 
 
 def test_fill_must_be_in_vocabulary_and_an_int() -> None:
-    with pytest.raises(MetadataError, match="fill.*45.*allowed: 0, 30, 60, 90"):
+    with pytest.raises(MetadataError, match=r"fill.*45.*allowed: 0, 30, 60, 90"):
         parse_trial_meta(robot(fill=45))
     with pytest.raises(MetadataError, match="fill"):
         parse_trial_meta(robot(fill="60"))
@@ -89,7 +89,7 @@ def test_bad_trial_ids(trial_id: str) -> None:
 def test_render_ranges() -> None:
     with pytest.raises(MetadataError, match="target_texture"):
         parse_trial_meta(sim(target_texture=8))
-    with pytest.raises(MetadataError, match="camera_azimuth.*'UP'"):
+    with pytest.raises(MetadataError, match=r"camera_azimuth.*'UP'"):
         parse_trial_meta(sim(camera_azimuth="UP"))
 
 

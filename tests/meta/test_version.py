@@ -38,7 +38,7 @@ def test_newer_major_says_what_to_do() -> None:
 
 @pytest.mark.parametrize("bad", ["1", "1.0.0", "v1.0", 1.0, None, ""])
 def test_malformed(bad: object) -> None:
-    with pytest.raises(FormatVersionError, match="major.minor"):
+    with pytest.raises(FormatVersionError, match=r"major\.minor"):
         check_format_version(bad, "x")
 
 

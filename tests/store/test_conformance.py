@@ -182,7 +182,7 @@ class BackendConformance:
         bad_meta = meta.model_dump(mode="json")
         bad_meta["variables"]["source"] = "teapot"
         with uwlpd.open_dataset(filled, mode="a") as ds:
-            with pytest.raises(MetadataError, match="source.*teapot|teapot.*source"):
+            with pytest.raises(MetadataError, match=r"source.*teapot|teapot.*source"):
                 ds.add_trial(bad_meta, arrays)
             with pytest.raises(LayoutError, match="'depth' has dtype float32, expected uint16"):
                 ds.add_trial(meta, {**arrays, "depth": arrays["depth"].astype(np.float32)})
@@ -313,7 +313,7 @@ class TestHdf5Backend(BackendConformance):
         with self._edit(path) as f:
             group = f[f"trials/{trial}"]
             group.attrs[key] = json.dumps(value)
-            encoded = json.loads(group.attrs["uwlpd_json_attrs"]) + [key]
+            encoded = [*json.loads(group.attrs["uwlpd_json_attrs"]), key]
             group.attrs["uwlpd_json_attrs"] = json.dumps(encoded)
 
     def make_foreign(self, path: Path) -> None:

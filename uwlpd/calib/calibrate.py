@@ -79,7 +79,9 @@ def calibrate(
     missing: list[str] = []
     sizes: tuple[list[int], list[int]] | None = None
     for frame in frames:
-        sizes = sizes or ([frame.color.shape[1], frame.color.shape[0]], [frame.thermal.shape[1], frame.thermal.shape[0]])
+        sizes = sizes or (
+            [frame.color.shape[1], frame.color.shape[0]], [frame.thermal.shape[1], frame.thermal.shape[0]]
+        )
         pair = detect_pair(frame, params.board)
         (missing.append(frame.name) if pair is None else found.__setitem__(frame.name, pair))
         if progress is not None:

@@ -28,7 +28,7 @@ def thermal_to_u8(counts: np.ndarray, invert: bool = True) -> np.ndarray:
     lo, hi = np.percentile(values, [1.0, 99.0])
     scaled = np.clip((values - lo) / max(float(hi - lo), 1e-6), 0.0, 1.0)
     out = (scaled * 255.0 + 0.5).astype(np.uint8)
-    return 255 - out if invert else out
+    return np.asarray(255 - out) if invert else out
 
 
 def find_corners(gray: np.ndarray, board: BoardSpec) -> np.ndarray | None:

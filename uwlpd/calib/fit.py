@@ -32,7 +32,7 @@ def fit_affine(points_thermal: np.ndarray, points_color: np.ndarray) -> np.ndarr
 def apply_affine(affine: np.ndarray, points: np.ndarray) -> np.ndarray:
     """Map (N, 2) points with a 2x3 affine."""
     pts = np.asarray(points, dtype=np.float64)
-    return pts @ affine[:, :2].T + affine[:, 2]
+    return np.asarray(pts @ affine[:, :2].T + affine[:, 2])
 
 
 def rmse(affine: np.ndarray, points_thermal: np.ndarray, points_color: np.ndarray) -> float:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping, Sequence
 
 import click
 from tqdm import tqdm
@@ -66,7 +67,7 @@ def query(dataset: str, expression: str, fmt: str) -> None:
         click.echo(f"({len(rows)} trial{'s' if len(rows) != 1 else ''})")
 
 
-def _table(rows: list[dict[str, object]]) -> str:
+def _table(rows: Sequence[Mapping[str, object]]) -> str:
     columns = [c for c in TABLE_COLUMNS if any(c in r for r in rows)] or ["trial_id"]
     cells = [[("" if r.get(c) is None else str(r.get(c))) for c in columns] for r in rows]
     widths = [max([len(c), *(len(row[i]) for row in cells)]) for i, c in enumerate(columns)]

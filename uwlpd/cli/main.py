@@ -17,6 +17,9 @@ COMMAND_MODULES = [
     "uwlpd.cli.schemas",
     "uwlpd.cli.synth",
     "uwlpd.cli.release",
+    "uwlpd.cli.sim",
+    "uwlpd.cli.train",
+    "uwlpd.cli.evaluate",
 ]
 
 

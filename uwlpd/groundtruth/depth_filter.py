@@ -15,4 +15,4 @@ def depth_filter(liquid: np.ndarray, depth_mm: np.ndarray, near_m: float | None)
     """``liquid`` without the pixels nearer than ``near_m`` (unchanged when ``near_m`` is None)."""
     if near_m is None:
         return liquid
-    return liquid & ~near_mask(depth_mm, near_m)
+    return np.asarray(liquid & ~near_mask(depth_mm, near_m))

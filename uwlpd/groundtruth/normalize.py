@@ -47,7 +47,7 @@ def normalize(frames: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """(T, H, W) float32 in [0, 1]: each frame scaled by its range (for looking at)."""
     span = np.maximum(hi - lo, 1e-6).astype(np.float32)
     out = (frames.astype(np.float32) - lo.astype(np.float32)[:, None, None]) / span[:, None, None]
-    return np.clip(out, 0.0, 1.0, out=out)
+    return np.asarray(np.clip(out, 0.0, 1.0, out=out))
 
 
 def threshold(normalized: np.ndarray, level: float = 0.6) -> np.ndarray:

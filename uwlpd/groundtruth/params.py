@@ -35,7 +35,11 @@ class GroundTruthParams(BaseModel):
     cluster_eps_m: float = Field(0.02, gt=0, description="DBSCAN neighbourhood of the object clusters, m.")
     cluster_min_points: int = Field(8, ge=1, description="DBSCAN core size.")
     lip_margin_px: int = Field(12, ge=0, description="Widening of the column band above the target's lip, px.")
-    container_max_height_m: float = Field(0.4, gt=0, description="Points higher than this above the plane are not the target, m.")
-    cluster_stride_px: int = Field(2, ge=1, description="Pixel stride of the clouds the plane is fitted to and the target is clustered in.")
+    container_max_height_m: float = Field(
+        0.4, gt=0, description="Points higher than this above the plane are not the target, m."
+    )
+    cluster_stride_px: int = Field(
+        2, ge=1, description="Pixel stride of the clouds the plane is fitted to and the target is clustered in."
+    )
     cluster_voxel_m: float = Field(0.01, gt=0, description="Voxel size of the cloud the target is clustered in, m.")
     target_every_frames: int = Field(5, ge=1, description="With a moving target, find it again every n frames.")

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -88,7 +87,10 @@ def ground_truth(inputs: GroundTruthInputs, params: GroundTruthParams | None = N
     liquid, onset = _threshold_step(registered, valid, inputs, params)
     lap("normalize+threshold")
     steps: dict[str, np.ndarray] = {}
-    keep: Callable[[str], None] = (lambda name: steps.__setitem__(name, liquid.copy())) if keep_steps else (lambda _n: None)
+    def keep(name: str) -> None:
+        if keep_steps:
+            steps[name] = liquid.copy()
+
     keep("threshold")
     plane = None
     if params.use_table and liquid.any():

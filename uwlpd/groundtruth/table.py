@@ -43,7 +43,7 @@ def backproject(depth_mm: np.ndarray, camera: CameraModel) -> tuple[np.ndarray, 
         ``(points, pixels)``: (N, 3) float64 metres (x right, y down, z forward) and (N,) flat
         pixel indices.
     """
-    h, w = depth_mm.shape
+    w = depth_mm.shape[1]
     flat = depth_mm.reshape(-1)
     idx = np.flatnonzero(flat)
     z = flat[idx].astype(np.float64) / 1000.0
@@ -175,7 +175,7 @@ def _keep_mask(u: np.ndarray, v: np.ndarray, shape: tuple[int, ...], margin: int
     rows_top = int(np.argmax(mask.any(axis=1)))
     mask[: rows_top + 1, x0:x1 + 1] = 1
     if margin > 0:
-        mask = cv2.dilate(mask, np.ones((2 * margin + 1, 2 * margin + 1), np.uint8))
+        mask = np.asarray(cv2.dilate(mask, np.ones((2 * margin + 1, 2 * margin + 1), np.uint8)), np.uint8)
     del y0
     return mask.astype(bool)
 
@@ -197,7 +197,7 @@ def _cluster(points: np.ndarray, params: GroundTruthParams) -> np.ndarray:
     keys = (cells[:, 0] * span[1] + cells[:, 1]) * span[2] + cells[:, 2]
     _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points[first]))  # type: ignore[attr-defined]
-    labels = np.asarray(cloud.cluster_dbscan(eps=params.cluster_eps_m, min_points=params.cluster_min_points))  # type: ignore[attr-defined]
+    labels = np.asarray(cloud.cluster_dbscan(eps=params.cluster_eps_m, min_points=params.cluster_min_points))
     return labels[inverse]
 
 
@@ -207,7 +207,7 @@ def median_depth(frames: np.ndarray) -> np.ndarray:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # pixels with no reading in any frame
         med = np.nanmedian(data, axis=0)
-    return np.nan_to_num(med, nan=0.0).astype(np.uint16)
+    return np.asarray(np.nan_to_num(med, nan=0.0), np.uint16)
 
 
 def drop_table(liquid: np.ndarray, depth_mm: np.ndarray, camera: CameraModel, plane: np.ndarray,
@@ -233,4 +233,4 @@ def drop_table(liquid: np.ndarray, depth_mm: np.ndarray, camera: CameraModel, pl
 
 def on_table(height_m: np.ndarray, tolerance_m: float) -> np.ndarray:
     """Pixels whose point lies within ``tolerance_m`` of the plane (no depth: not table)."""
-    return np.abs(np.nan_to_num(height_m, nan=np.inf)) <= tolerance_m
+    return np.asarray(np.abs(np.nan_to_num(height_m, nan=np.inf)) <= tolerance_m)

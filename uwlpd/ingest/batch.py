@@ -7,6 +7,7 @@ writer, is rebuilt once at the end so concurrent writers cannot leave it stale.
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 import shutil
 import tempfile
@@ -15,7 +16,6 @@ import traceback
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
-import multiprocessing
 
 from uwlpd.calib.calibrate import load_calibration
 from uwlpd.errors import IngestError, UwlpdError
@@ -97,7 +97,7 @@ def ingest_one(path: str, dataset_url: str, calibration: CalibrationMeta, params
     except UwlpdError as exc:
         return TrialOutcome(path, _sidecar_id(path), "failed", f"{type(exc).__name__}: {exc}",
                             seconds=time.perf_counter() - start)
-    except Exception as exc:  # noqa: BLE001 - a worker reports every failure instead of dying
+    except Exception as exc:
         detail = traceback.format_exception_only(type(exc), exc)[-1].strip()
         return TrialOutcome(path, _sidecar_id(path), "failed", f"unexpected error: {detail}",
                             seconds=time.perf_counter() - start)

@@ -119,12 +119,18 @@ def _check_sizes(recording: Recording, calibration: CalibrationMeta) -> None:
     if color != calibration.color_size or thermal != calibration.thermal_size:
         raise CalibrationError(
             f"{recording.path}: color {color[0]}x{color[1]} and thermal {thermal[0]}x{thermal[1]} do not match "
-            f"calibration {calibration.calibration_id!r} (color {calibration.color_size[0]}x{calibration.color_size[1]}, "
-            f"thermal {calibration.thermal_size[0]}x{calibration.thermal_size[1]})"
+            f"calibration {calibration.calibration_id!r} (color {_size(calibration.color_size)}, "
+            f"thermal {_size(calibration.thermal_size)})"
         )
 
 
-def _inputs(meta: RobotTrialMeta, calibration: CalibrationMeta, depth: np.ndarray, counts: np.ndarray) -> GroundTruthInputs:
+def _size(size: list[int]) -> str:
+    return f"{size[0]}x{size[1]}"
+
+
+def _inputs(
+    meta: RobotTrialMeta, calibration: CalibrationMeta, depth: np.ndarray, counts: np.ndarray
+) -> GroundTruthInputs:
     camera: CameraModel = meta.color_camera  # type: ignore[assignment]
     return GroundTruthInputs(
         depth_mm=depth, thermal=counts, affine=np.asarray(calibration.affine), camera=camera,

@@ -59,7 +59,9 @@ def _rows(path: str) -> dict[str, list[tuple[int, str]]]:
             try:
                 out[row["stream"]].append((int(row["stamp_ns"]), row["path"]))
             except (TypeError, ValueError):
-                raise CorruptRecordingError(f"{table} line {line}: stamp_ns {row['stamp_ns']!r} is not an integer") from None
+                raise CorruptRecordingError(
+                    f"{table} line {line}: stamp_ns {row['stamp_ns']!r} is not an integer"
+                ) from None
     return out
 
 

@@ -84,7 +84,7 @@ def compressed_image(data: Any, fmt: str, where: str) -> np.ndarray:
     if "compresseddepth" in low:
         if len(buffer) < 12:
             raise UnsupportedEncodingError(f"{where}: compressedDepth payload shorter than its 12-byte header")
-        _, depth_a, depth_b = struct.unpack_from("<iff", buffer, 0)
+        _, depth_a, depth_b = struct.unpack_from("<iff", buffer.tobytes()[:12], 0)
         quantization = (depth_a, depth_b) if "32fc1" in low else None
         buffer = buffer[12:]
     image = cv2.imdecode(buffer, cv2.IMREAD_UNCHANGED)

@@ -55,10 +55,7 @@ def _spec_problems(where: str, name: str, array: Any, dims: dict[str, int]) -> l
         return [f"{where}: array {name!r} has shape {shape}, expected {expected}"]
     problems = []
     for axis, (dim, size) in enumerate(zip(spec.dims, shape, strict=True)):
-        if isinstance(dim, int):
-            ok = size == dim
-        else:
-            ok = dims.setdefault(dim, size) == size
+        ok = size == dim if isinstance(dim, int) else dims.setdefault(dim, size) == size
         if not ok:
             want = dim if isinstance(dim, int) else f"{dim}={dims[dim]}"
             problems.append(

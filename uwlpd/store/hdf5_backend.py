@@ -89,7 +89,8 @@ class Hdf5Array:
 
     @property
     def dtype(self) -> np.dtype[Any]:
-        return np.dtype(self._dataset.dtype)
+        dtype: np.dtype[Any] = np.dtype(self._dataset.dtype)
+        return dtype
 
     @property
     def attrs(self) -> JSONDict:

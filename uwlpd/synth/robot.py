@@ -32,7 +32,7 @@ from uwlpd.synth import sensors
 from uwlpd.synth.camera import Rig, make_rig
 from uwlpd.synth.output import building_dir
 from uwlpd.synth.render import build_static, render_view
-from uwlpd.synth.scene import LID_BAND_M, Phenomena, Scene
+from uwlpd.synth.scene import Phenomena, Scene
 from uwlpd.synth.truth import TRUTH_FILE, Truth, save_truth
 from uwlpd.synth.writers import RECORDING_NAMES, WRITERS, Topics
 from uwlpd.synth.writers.threaded import ThreadedWriter
