@@ -74,29 +74,6 @@ class _Cursor:
         return out
 
 
-def parse_ros2_image(data: bytes | memoryview, where: str) -> ImageHeader:
-    """Parse a CDR-encoded ``sensor_msgs/msg/Image``."""
-    cur = _Cursor(memoryview(data), where)
-    sec, nsec = cur.i32(), cur.u32()
-    cur.string()  # frame_id
-    height, width = cur.u32(), cur.u32()
-    encoding = cur.string()
-    bigendian = bool(cur.u8())
-    step = cur.u32()
-    payload = cur.take(cur.u32())
-    return ImageHeader(sec * 1_000_000_000 + nsec, height, width, encoding, bigendian, step, payload)
-
-
-def parse_ros2_compressed(data: bytes | memoryview, where: str) -> ImageHeader:
-    """Parse a CDR-encoded ``sensor_msgs/msg/CompressedImage`` (``encoding`` = its format)."""
-    cur = _Cursor(memoryview(data), where)
-    sec, nsec = cur.i32(), cur.u32()
-    cur.string()
-    fmt = cur.string()
-    payload = cur.take(cur.u32())
-    return ImageHeader(sec * 1_000_000_000 + nsec, 0, 0, fmt, False, 0, payload)
-
-
 class _Ros1Cursor:
     """Reads ROS 1 serialization: little endian, no alignment, strings without NUL."""
 
@@ -127,26 +104,55 @@ class _Ros1Cursor:
         return bytes(self.take(self.u32())).decode("utf-8", errors="replace")
 
 
-def parse_ros1_image(data: bytes | memoryview, where: str) -> ImageHeader:
-    """Parse a ROS 1 serialized ``sensor_msgs/Image``."""
-    cur = _Ros1Cursor(memoryview(data), where)
-    cur.u32()  # seq
-    sec, nsec = cur.u32(), cur.u32()
-    cur.string()
+def _image(cur: _Cursor | _Ros1Cursor, stamp_ns: int) -> ImageHeader:
+    """The fields of an Image after its stamp (frame_id, size, encoding, layout, payload)."""
+    cur.string()  # frame_id
     height, width = cur.u32(), cur.u32()
     encoding = cur.string()
     bigendian = bool(cur.u8())
     step = cur.u32()
     payload = cur.take(cur.u32())
-    return ImageHeader(sec * 1_000_000_000 + nsec, height, width, encoding, bigendian, step, payload)
+    return ImageHeader(stamp_ns, height, width, encoding, bigendian, step, payload)
+
+
+def _compressed(cur: _Cursor | _Ros1Cursor, stamp_ns: int) -> ImageHeader:
+    """The fields of a CompressedImage after its stamp (frame_id, format, payload)."""
+    cur.string()
+    fmt = cur.string()
+    payload = cur.take(cur.u32())
+    return ImageHeader(stamp_ns, 0, 0, fmt, False, 0, payload)
+
+
+def _ros2_stamp(cur: _Cursor) -> int:
+    sec, nsec = cur.i32(), cur.u32()
+    return sec * 1_000_000_000 + nsec
+
+
+def parse_ros2_image(data: bytes | memoryview, where: str) -> ImageHeader:
+    """Parse a CDR-encoded ``sensor_msgs/msg/Image``."""
+    cur = _Cursor(memoryview(data), where)
+    return _image(cur, _ros2_stamp(cur))
+
+
+def parse_ros2_compressed(data: bytes | memoryview, where: str) -> ImageHeader:
+    """Parse a CDR-encoded ``sensor_msgs/msg/CompressedImage`` (``encoding`` = its format)."""
+    cur = _Cursor(memoryview(data), where)
+    return _compressed(cur, _ros2_stamp(cur))
+
+
+def _ros1_stamp(cur: _Ros1Cursor) -> int:
+    cur.u32()  # seq
+    sec, nsec = cur.u32(), cur.u32()
+    return sec * 1_000_000_000 + nsec
+
+
+def parse_ros1_image(data: bytes | memoryview, where: str) -> ImageHeader:
+    """Parse a ROS 1 serialized ``sensor_msgs/Image``."""
+    cur = _Ros1Cursor(memoryview(data), where)
+    return _image(cur, _ros1_stamp(cur))
 
 
 def parse_ros1_compressed(data: bytes | memoryview, where: str) -> ImageHeader:
     """Parse a ROS 1 serialized ``sensor_msgs/CompressedImage``."""
     cur = _Ros1Cursor(memoryview(data), where)
-    cur.u32()
-    sec, nsec = cur.u32(), cur.u32()
-    cur.string()
-    fmt = cur.string()
-    payload = cur.take(cur.u32())
-    return ImageHeader(sec * 1_000_000_000 + nsec, 0, 0, fmt, False, 0, payload)
+    return _compressed(cur, _ros1_stamp(cur))
