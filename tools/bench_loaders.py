@@ -1,9 +1,10 @@
 """Benchmark: frames/s into a DataLoader with 2 workers, from the store vs from memory.
 
-Inputs timed: rgb frames, gray+flow frames (flow computed on the fly; caching it in the dataset
-is a later step) and 32-frame gray+flow sequences. Each is run twice through the same transform
-code (resize 640x480 -> 400x300, gray, Farneback, tensors): once reading the dataset (Zarr), once
-reading the same frames from an in-memory numpy array, so the difference is the storage cost.
+Inputs timed: rgb frames, gray+flow frames with flow computed on the fly, gray+flow frames with
+flow read from ``cache/flow`` (``uwlpd precompute flow``, at 400x300) and 32-frame gray+flow
+sequences. Each is run twice through the same transform code (resize 640x480 -> 400x300, gray,
+Farneback or the cache, tensors): once reading the dataset (Zarr), once reading the same frames
+(and the same cached flow) from in-memory numpy arrays, so the difference is the storage cost.
 
 Run: ``.venv/bin/python tools/bench_loaders.py [--frames 96] [--trials 2]``
 """
@@ -21,8 +22,9 @@ import torch
 from torch.utils.data import DataLoader, Dataset
 
 import uwlpd
-from uwlpd.loaders import FrameDataset, LoaderParams, SequenceDataset
+from uwlpd.loaders import FULL_SIZE, FrameDataset, LoaderParams, SequenceDataset
 from uwlpd.loaders.datasets import read_window, to_sample
+from uwlpd.loaders.flowcache import FLOW_CACHE, compute_flow, flow_cache_attrs, precompute_flow
 from uwlpd.store.examples import robot_arrays, robot_meta
 
 
@@ -38,6 +40,19 @@ class ArrayTrial:
 
     def __len__(self) -> int:
         return len(self.color)
+
+
+class AttrArray(np.ndarray):
+    """A numpy array with zarr-like ``attrs`` (for the in-memory ``cache/flow``)."""
+
+    attrs: dict[str, Any]
+
+
+def memory_flow(color: np.ndarray) -> AttrArray:
+    """The ``cache/flow`` that ``uwlpd precompute flow`` writes, in memory."""
+    flow = compute_flow(color, 0, len(color), FULL_SIZE).view(AttrArray)
+    flow.attrs = flow_cache_attrs(FULL_SIZE)
+    return flow
 
 
 class MemoryDataset(Dataset[dict[str, Any]]):
@@ -91,13 +106,17 @@ def main() -> None:
             for i in range(args.trials):
                 arrays = robot_arrays(args.frames, 480, 640, seed=i)
                 writer.add_trial(robot_meta(f"t{i}", rng), arrays)
-                memory[f"t{i}"] = ArrayTrial(f"t{i}", arrays)
+                memory[f"t{i}"] = ArrayTrial(f"t{i}", {**arrays, FLOW_CACHE: memory_flow(arrays["color"])})
+        precompute_flow(path, size=FULL_SIZE)
         print(f"{args.trials} trials x {args.frames} frames 640x480 -> 400x300; DataLoader, 2 workers")
-        print(f"{'input':<28}{'store frames/s':>16}{'memory frames/s':>17}{'store/memory':>14}")
-        cases = [("rgb frames", "rgb", None, 16), ("gray+flow frames (on the fly)", "gray+flow", None, 16),
-                 ("gray+flow 32-frame sequences", "gray+flow", 32, 1)]
-        for label, inputs, window, batch in cases:
-            params = LoaderParams(inputs=inputs)
+        print(f"{'input':<34}{'store frames/s':>16}{'memory frames/s':>17}{'store/memory':>14}")
+        cases = [("rgb frames", "rgb", None, 16, "ignore"),
+                 ("gray+flow frames (on the fly)", "gray+flow", None, 16, "ignore"),
+                 ("gray+flow frames (cached)", "gray+flow", None, 16, "require"),
+                 ("gray+flow 32-frame sequences", "gray+flow", 32, 1, "ignore"),
+                 ("gray+flow 32-frame seqs (cached)", "gray+flow", 32, 1, "require")]
+        for label, inputs, window, batch, flow_cache in cases:
+            params = LoaderParams(inputs=inputs, flow_cache=flow_cache)
             stored: FrameDataset | SequenceDataset
             if window is None:
                 stored = FrameDataset(path, params=params)
@@ -107,7 +126,7 @@ def main() -> None:
             in_memory = MemoryDataset(memory, stored.index, length, params)
             memory_fps = frames_per_s(in_memory, length, batch)
             store_fps = frames_per_s(stored, length, batch)
-            print(f"{label:<28}{store_fps:>16,.0f}{memory_fps:>17,.0f}{store_fps / memory_fps:>14.2f}")
+            print(f"{label:<34}{store_fps:>16,.0f}{memory_fps:>17,.0f}{store_fps / memory_fps:>14.2f}")
 
 
 if __name__ == "__main__":

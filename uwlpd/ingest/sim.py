@@ -170,11 +170,14 @@ def _parse_name(name: str) -> SimVariables:
 
 def _read_png(path: Path, channels: int) -> np.ndarray:
     """An 8-bit RGB (3) or RGBA (4) frame; 16-bit PNGs are scaled down to 8 bits."""
-    image = cv2.imread(os.fspath(path), cv2.IMREAD_UNCHANGED)
-    if image is None:
+    read = cv2.imread(os.fspath(path), cv2.IMREAD_UNCHANGED)
+    if read is None:
         raise SimIngestError(f"{path}: not a readable PNG")
+    image = np.asarray(read)
     if image.dtype == np.uint16:
-        image = (image >> 8).astype(np.uint8)
+        image = (image.astype(np.uint16) >> 8).astype(np.uint8)
+    elif image.dtype != np.uint8:
+        raise SimIngestError(f"{path}: expected an 8- or 16-bit PNG, got {image.dtype}")
     if image.ndim == 2 or image.shape[2] < channels:
         have = 1 if image.ndim == 2 else image.shape[2]
         raise SimIngestError(f"{path}: expected {channels} channels, the PNG has {have}")
@@ -182,7 +185,9 @@ def _read_png(path: Path, channels: int) -> np.ndarray:
     return np.ascontiguousarray(image[..., order])
 
 
-def read_render(folder: RenderFolder, params: SimIngestParams | None = None) -> tuple[SimTrialMeta, dict[str, Any]]:
+def read_render(
+    folder: RenderFolder, params: SimIngestParams | None = None,
+) -> tuple[SimTrialMeta, dict[str, Any]]:
     """A render folder as a sim trial: its TrialMeta and arrays (all in memory).
 
     Returns:
@@ -193,13 +198,14 @@ def read_render(folder: RenderFolder, params: SimIngestParams | None = None) -> 
         SimIngestError: a frame is unreadable or differs in size from frame 0.
     """
     p = params or SimIngestParams()
-    colors, labels = [], []
+    colors: list[np.ndarray] = []
+    labels: list[dict[str, np.ndarray]] = []
     for i in folder.frames:
         color = _read_png(folder.path / f"data{i:04d}.png", 3)
         rgba = _read_png(folder.path / f"ground_truth{i:04d}.png", 4)
         if color.shape[:2] != rgba.shape[:2] or (colors and color.shape != colors[0].shape):
-            raise SimIngestError(f"{folder.path}: frame {i} is {color.shape[1]}x{color.shape[0]} (ground truth "
-                                 f"{rgba.shape[1]}x{rgba.shape[0]}); frames must all be one size")
+            raise SimIngestError(f"{folder.path}: frame {i} is {color.shape[1]}x{color.shape[0]} (ground "
+                                 f"truth {rgba.shape[1]}x{rgba.shape[0]}); frames must all be one size")
         colors.append(color)
         labels.append(decode_ground_truth(rgba))
     frames = np.asarray(folder.frames, np.int64)

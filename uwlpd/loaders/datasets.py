@@ -21,6 +21,8 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 
 from uwlpd.errors import LoaderError, require
 from uwlpd.loaders import inputs as I
+from uwlpd.loaders.flowcache import cached_flow, flow_from_gray, partner_range
+from uwlpd.loaders.selection import select_trials
 from uwlpd.store.dataset import Dataset, Trial, open_dataset
 
 require("torch", "models")
@@ -42,6 +44,9 @@ class LoaderParams(BaseModel):
         size: (width, height) frames are resized to before anything else; labels nearest.
         crop_px: side of a square crop around liquid (pre-training), or None for full frames.
         seed: seed of the crops; a sample's crop depends only on (seed, epoch, index).
+        flow_cache: ``auto`` reads a trial's ``cache/flow`` when it matches ``size`` (see
+            :mod:`uwlpd.loaders.flowcache`) and computes flow otherwise; ``require`` refuses a
+            trial without a matching cache; ``ignore`` always computes.
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -52,6 +57,7 @@ class LoaderParams(BaseModel):
     size: tuple[int, int] = Field(default=I.FULL_SIZE)
     crop_px: int | None = Field(default=None, gt=0)
     seed: int = 0
+    flow_cache: Literal["auto", "require", "ignore"] = "auto"
 
     @field_validator("inputs")
     @classmethod
@@ -118,20 +124,11 @@ class TrialLike(Protocol):
     def __len__(self) -> int: ...
 
 
-def select_trials(dataset: Dataset, trials: Sequence[str] | None, query: str | None) -> list[str]:
-    """Trial ids: ``trials`` (in order), or all, narrowed to those matching ``query``."""
-    chosen = list(trials) if trials is not None else list(dataset.trial_ids)
-    missing = [t for t in chosen if t not in dataset.trials]
-    if missing:
-        raise LoaderError(f"trial(s) not in {dataset.url}: {', '.join(missing)}")
-    if query is not None:
-        matching = set(dataset.query(query))
-        chosen = [t for t in chosen if t in matching]
-    return chosen
-
-
 def read_window(trial: TrialLike, start: int, stop: int, params: LoaderParams) -> dict[str, Any]:
     """Frames ``start..stop-1`` of a trial as network arrays, before any crop.
+
+    Flow comes from the trial's ``cache/flow`` when it matches (``params.flow_cache``), else it
+    is computed from the window's frames and their flow partners.
 
     Args:
         trial: an open trial (or anything :class:`TrialLike`).
@@ -141,29 +138,32 @@ def read_window(trial: TrialLike, start: int, stop: int, params: LoaderParams) -
     Returns:
         ``images``: list (one per image kind of ``params.inputs``) of (n, C, H, W) float32;
         ``target``: (n, H, W) uint8; (H, W) is ``params.size`` reversed.
+
+    Raises:
+        LoaderError: the trial lacks the target's labels, or a required flow cache.
     """
     kinds = I.INPUT_KINDS[params.inputs]
     label_name = TARGETS[params.target]
     if label_name not in trial.arrays:
         raise LoaderError(f"trial {trial.id!r} has no {label_name!r} (target {params.target!r} needs it)")
-    frames = len(trial)
-    first, last = start, stop - 1
-    if "flow" in kinds:  # the window's frames and their flow partners
-        first = min(first, *(I.flow_partner(i, frames) for i in (start, stop - 1)))
-        last = max(last, *(I.flow_partner(i, frames) for i in (start, stop - 1)))
+    cache = _flow_cache(trial, params) if "flow" in kinds else None
+    compute_flow = "flow" in kinds and cache is None
+    first, last = partner_range(start, stop, len(trial)) if compute_flow else (start, stop - 1)
+    color_needed = compute_flow or any(k in ("rgb", "gray") for k in kinds)
+    color = [I.resize_image(f, params.size) for f in trial.color[first:last + 1]] if color_needed else []
+    gray = np.stack([I.to_gray(c) for c in color]) if compute_flow or "gray" in kinds else None
     images: list[np.ndarray] = []
-    rgb_needed = any(k in ("rgb", "gray", "flow") for k in kinds)
-    color = [I.resize_image(f, params.size) for f in trial.color[first:last + 1]] if rgb_needed else []
-    gray = np.stack([I.to_gray(c) for c in color]) if any(k in ("gray", "flow") for k in kinds) else None
     for kind in kinds:
         if kind == "rgb":
             images.append(np.stack([I.image_channels(c) for c in color[start - first:stop - first]]))
         elif kind == "gray":
             assert gray is not None
             images.append(np.stack([I.image_channels(g) for g in gray[start - first:stop - first]]))
+        elif kind == "flow" and cache is not None:
+            images.append(np.ascontiguousarray(cache[start:stop].astype(np.float32).transpose(0, 3, 1, 2)))
         elif kind == "flow":
             assert gray is not None
-            images.append(np.stack([_flow_at(gray, first, i, frames) for i in range(start, stop)]))
+            images.append(np.stack([flow_from_gray(gray, first, i, len(trial)) for i in range(start, stop)]))
         else:
             objects = trial["labels/objects"][start:stop]
             images.append(np.stack([I.one_hot_objects(I.resize_labels(o, params.size)) for o in objects]))
@@ -172,13 +172,15 @@ def read_window(trial: TrialLike, start: int, stop: int, params: LoaderParams) -
     return {"images": images, "target": target}
 
 
-def _flow_at(gray: np.ndarray, first: int, index: int, frames: int) -> np.ndarray:
-    """Flow channels of trial frame ``index`` from gray frames that start at trial frame ``first``."""
-    partner = I.flow_partner(index, frames)
-    if partner == index:
-        return I.flow_channels(np.zeros((*gray.shape[1:], 2), np.float32))
-    a, b = sorted((partner, index))
-    return I.flow_channels(I.farneback_flow(gray[a - first], gray[b - first]))
+def _flow_cache(trial: TrialLike, params: LoaderParams) -> Any | None:
+    if params.flow_cache == "ignore":
+        return None
+    cache = cached_flow(trial, params.size)
+    if cache is None and params.flow_cache == "require":
+        w, h = params.size
+        raise LoaderError(f"trial {trial.id!r} has no cache/flow at {w}x{h}; make it with "
+                          f"`uwlpd precompute flow DATASET --size {w}x{h}`")
+    return cache
 
 
 def to_sample(window: dict[str, Any], params: LoaderParams, rng: np.random.Generator) -> dict[str, Any]:
@@ -204,13 +206,14 @@ class _WindowDataset(TorchDataset[dict[str, Any]]):
     """Shared machinery: an index of (trial, first frame), windows of ``length`` frames."""
 
     def __init__(self, dataset: str | os.PathLike[str] | Dataset, trials: Sequence[str] | None,
-                 query: str | None, params: LoaderParams, length: int, stride: int) -> None:
+                 query: str | None, split: str | None, params: LoaderParams, length: int,
+                 stride: int) -> None:
         self.params = params
         self.length = length
         self.epoch = 0
         self._handle = _DatasetHandle(dataset)
         ds = self._handle.dataset()
-        self.trial_ids = select_trials(ds, trials, query)
+        self.trial_ids = select_trials(ds, trials, query, split)
         self.index: list[tuple[str, int]] = []
         for trial_id in self.trial_ids:
             frames = len(self._handle.trial(trial_id))
@@ -246,6 +249,8 @@ class FrameDataset(_WindowDataset):
         dataset: path, URL or open dataset.
         trials: trial ids to use (default all).
         query: keep only trials matching this query (DESIGN.md query language).
+        split: keep only trials of this split of the dataset's release
+            (:func:`uwlpd.release.splits.split_trial_ids`).
         params: :class:`LoaderParams`; keyword arguments override its fields.
 
     Example:
@@ -254,8 +259,9 @@ class FrameDataset(_WindowDataset):
     """
 
     def __init__(self, dataset: str | os.PathLike[str] | Dataset, trials: Sequence[str] | None = None, *,
-                 query: str | None = None, params: LoaderParams | None = None, **overrides: Any) -> None:
-        super().__init__(dataset, trials, query, _params(params, overrides), 1, 1)
+                 query: str | None = None, split: str | None = None, params: LoaderParams | None = None,
+                 **overrides: Any) -> None:
+        super().__init__(dataset, trials, query, split, _params(params, overrides), 1, 1)
 
     def __getitem__(self, item: int) -> dict[str, Any]:
         sample = self._window(item)
@@ -272,17 +278,18 @@ class SequenceDataset(_WindowDataset):
     window give none. A crop is one window for the whole sequence, around the liquid of any frame.
 
     Args:
-        dataset, trials, query, params, overrides: as for :class:`FrameDataset`.
+        dataset, trials, query, split, params, overrides: as for :class:`FrameDataset`.
         window: frames per sample (the paper: 32).
         stride: frames between window starts.
     """
 
     def __init__(self, dataset: str | os.PathLike[str] | Dataset, trials: Sequence[str] | None = None, *,
-                 query: str | None = None, window: int = 32, stride: int | None = None,
-                 params: LoaderParams | None = None, **overrides: Any) -> None:
+                 query: str | None = None, split: str | None = None, window: int = 32,
+                 stride: int | None = None, params: LoaderParams | None = None, **overrides: Any) -> None:
         if window < 1 or (stride is not None and stride < 1):
             raise LoaderError(f"window and stride must be >= 1, got {window} and {stride}")
-        super().__init__(dataset, trials, query, _params(params, overrides), window, stride or window)
+        super().__init__(dataset, trials, query, split, _params(params, overrides), window,
+                         stride or window)
 
     def __getitem__(self, item: int) -> dict[str, Any]:
         return self._window(item)

@@ -1,0 +1,78 @@
+"""``uwlpd ingest-sim`` (Blender render folders -> dataset) and ``uwlpd precompute flow``."""
+
+from __future__ import annotations
+
+import click
+from tqdm import tqdm
+
+from uwlpd.cli.common import UserError, handle_errors
+
+
+def parse_size(text: str, option: str = "--size") -> tuple[int, int]:
+    """``WIDTHxHEIGHT`` -> (width, height); a user error otherwise."""
+    try:
+        width, height = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise UserError(f"{option} {text!r} is not WIDTHxHEIGHT, e.g. 400x300") from None
+    if width < 1 or height < 1:
+        raise UserError(f"{option} {text!r}: width and height must be positive")
+    return width, height
+
+
+@click.command("ingest-sim")
+@click.argument("render_dirs", nargs=-1, required=True, type=click.Path(exists=True, file_okay=False))
+@click.option("-o", "--output", required=True, help="Dataset to create or add to.")
+@click.option("--format", "fmt", type=click.Choice(["zarr", "hdf5"]), default=None,
+              help="Dataset format (default: from the suffix).")
+@click.option("--fps", type=click.FloatRange(min=0, min_open=True), default=30.0, show_default=True,
+              help="Frame rate the time stamps are made with (renders carry no clock).")
+@click.option("--overwrite", is_flag=True, help="Replace trials already in the dataset.")
+@click.option("--skip-existing", is_flag=True, help="Leave trials already in the dataset alone.")
+@handle_errors
+def ingest_sim(render_dirs: tuple[str, ...], output: str, fmt: str | None, fps: float, overwrite: bool,
+               skip_existing: bool) -> None:
+    """Convert simulated RENDER_DIRS (Blender layout) into sim trials of a dataset."""
+    from uwlpd.ingest.sim import SimIngestParams
+    from uwlpd.ingest.sim import ingest_sim as run
+
+    if overwrite and skip_existing:
+        raise UserError("--overwrite and --skip-existing exclude each other")
+    params = SimIngestParams(fps=fps, format=fmt, overwrite=overwrite, skip_existing=skip_existing)
+    with tqdm(total=len(render_dirs), desc="ingest-sim", unit="trial", disable=None) as bar:
+        report = run(render_dirs, output, params, progress=lambda _t: bar.update())
+    click.echo(report.summary())
+
+
+@click.group("precompute")
+def precompute() -> None:
+    """Derived data cached in a dataset (``cache/*`` arrays) for faster loading."""
+
+
+@precompute.command("flow")
+@click.argument("dataset")
+@click.option("--query", default=None, help='Only trials matching this query, e.g. \'domain == "robot"\'.')
+@click.option("--split", default=None, help="Only trials of this split of the dataset's release.")
+@click.option("--size", default="400x300", show_default=True,
+              help="Working size WIDTHxHEIGHT of the loaders that will read it.")
+@click.option("--overwrite", is_flag=True, help="Recompute flow that is already cached.")
+@handle_errors
+def flow(dataset: str, query: str | None, split: str | None, size: str, overwrite: bool) -> None:
+    """Write cache/flow (T, H, W, 3) float16 sin/cos/magnitude into each trial of DATASET."""
+    from uwlpd.loaders.flowcache import precompute_flow
+    from uwlpd.loaders.selection import select_trials
+    from uwlpd.store.dataset import open_dataset
+
+    wh = parse_size(size)
+    with open_dataset(dataset) as ds:
+        total = len(select_trials(ds, None, query, split))
+    with tqdm(total=total, desc="flow", unit="trial", disable=None) as bar:
+        written = precompute_flow(dataset, query=query, split=split, size=wh, overwrite=overwrite,
+                                  progress=lambda _t: bar.update())
+    click.echo(f"{dataset}: cache/flow at {wh[0]}x{wh[1]} written for {len(written)} trial(s), "
+               f"{total - len(written)} already current")
+
+
+def register(group: click.Group) -> None:
+    """Add ``ingest-sim`` and ``precompute`` to the CLI."""
+    group.add_command(ingest_sim)
+    group.add_command(precompute)

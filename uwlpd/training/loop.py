@@ -1,0 +1,234 @@
+"""The training loop: phases, checkpoints, resume, metrics log and a progress bar.
+
+``train(data, run_dir, params)`` trains ``params.model`` on the selected trials: first
+``pretrain_steps`` steps on crops around liquid, then ``steps`` steps on full frames, with Adam.
+Every ``checkpoint_every`` steps and at the end of each phase it writes a checkpoint (model and
+optimizer state, step counter). ``resume=True`` continues a run from its newest checkpoint: the
+same step counter, optimizer state and sample order (:mod:`uwlpd.training.batches`), so a run
+stopped and resumed ends with the same weights as one that was never stopped. Lines of
+``metrics.jsonl`` after that checkpoint are dropped before they are redone.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from uwlpd.errors import RunDirError, TrainingError, require
+from uwlpd.loaders.selection import select_trials
+from uwlpd.store.dataset import open_dataset
+from uwlpd.training.config import DataSelection, Phase, TrainParams
+from uwlpd.training.rundir import (
+    RunDir,
+    append_metrics,
+    check_resumable,
+    load_checkpoint,
+    new_run_info,
+    save_checkpoint,
+    truncate_metrics,
+)
+
+require("torch", "models")
+
+import torch  # noqa: E402
+from torch import nn  # noqa: E402
+from tqdm import tqdm  # noqa: E402
+
+from uwlpd.models.registry import ModelSpec, build_model  # noqa: E402
+from uwlpd.training.batches import phase_dataset, phase_loader, train_step  # noqa: E402
+
+CHECKPOINT_FORMAT = "uwlpd-checkpoint-1"
+
+
+@dataclass(frozen=True)
+class TrainResult:
+    """What a call to :func:`train` did.
+
+    Attributes:
+        run_dir: the run directory.
+        start_step: steps already done when it started (0 for a new run).
+        step: steps done when it returned.
+        loss: mean loss of the last logged steps (None when no step ran).
+        seconds: wall time of this call.
+    """
+
+    run_dir: Path
+    start_step: int
+    step: int
+    loss: float | None
+    seconds: float
+
+
+def resolve_trials(data: DataSelection) -> list[str]:
+    """The trial ids a selection names (raises :class:`TrainingError` when it names none)."""
+    with open_dataset(data.dataset) as ds:
+        ids = select_trials(ds, data.trials, data.query, data.split)
+    if not ids:
+        raise TrainingError(f"no trials selected from {data.dataset} (query {data.query!r}, "
+                            f"split {data.split!r})")
+    return ids
+
+
+def _prepare_run(run: RunDir, params: TrainParams, data: DataSelection, trial_ids: list[str],
+                 spec: dict[str, Any], resume: bool) -> int:
+    """Write ``run.json`` and return the step to start from."""
+    if resume:
+        stored = run.read_info()
+        check_resumable(stored, params, data, trial_ids)
+        run.write_info(stored.model_copy(update={"params": params}))
+        return run.latest_step() or 0
+    if run.run_file.exists() or run.checkpoint_steps():
+        raise RunDirError(f"{run.path} already holds a run; pass --resume to continue it, or choose another "
+                          "directory")
+    run.write_info(new_run_info(params, data, trial_ids, spec))
+    return 0
+
+
+def _restore(run: RunDir, step: int, model: nn.Module, optimizer: torch.optim.Optimizer) -> None:
+    state = load_checkpoint(run.path, step)
+    try:
+        model.load_state_dict(state["model"])
+        optimizer.load_state_dict(state["optimizer"])
+    except (KeyError, RuntimeError, ValueError) as exc:
+        raise RunDirError(f"checkpoint of step {step} in {run.path} does not fit the model: {exc}") from None
+
+
+def init_weights(model: nn.Module, source: str | os.PathLike[str]) -> int:
+    """Copy the weights of ``source`` (run dir or checkpoint) whose name and shape match.
+
+    Returns:
+        Number of tensors copied.
+
+    Raises:
+        TrainingError: none matched.
+    """
+    theirs = load_checkpoint(source)["model"]
+    mine = model.state_dict()
+    matching = {k: v for k, v in theirs.items() if k in mine and mine[k].shape == v.shape}
+    if not matching:
+        raise TrainingError(f"no weights of {source} fit this model (names and shapes differ)")
+    model.load_state_dict(matching, strict=False)
+    return len(matching)
+
+
+class _Tracker:
+    """Means over the steps since the last metrics line."""
+
+    def __init__(self, lr: float) -> None:
+        self.lr, self.begin = lr, time.perf_counter()
+        self._reset()
+        self.last_loss: float | None = None
+
+    def _reset(self) -> None:
+        self.losses: list[float] = []
+        self.liquid: list[float] = []
+        self.samples, self.since = 0, time.perf_counter()
+
+    def add(self, loss: float, liquid: float, samples: int) -> None:
+        self.losses.append(loss)
+        self.liquid.append(liquid)
+        self.samples += samples
+
+    def row(self, step: int, phase: Phase) -> dict[str, Any]:
+        now = time.perf_counter()
+        self.last_loss = sum(self.losses) / max(len(self.losses), 1)
+        row = {"step": step, "phase": phase, "loss": self.last_loss,
+               "liquid_fraction": sum(self.liquid) / max(len(self.liquid), 1), "lr": self.lr,
+               "samples_per_s": self.samples / max(now - self.since, 1e-9),
+               "elapsed_s": now - self.begin}
+        self._reset()
+        return row
+
+
+def model_spec(model: nn.Module) -> dict[str, Any]:
+    """The :class:`~uwlpd.models.ModelSpec` a built model carries, as a JSON-able dict."""
+    spec = getattr(model, "spec", None)
+    return spec.model_dump(mode="json") if isinstance(spec, ModelSpec) else {}
+
+
+def _checkpoint_state(step: int, phase: Phase, model: nn.Module, optimizer: torch.optim.Optimizer,
+                      params: TrainParams) -> dict[str, Any]:
+    return {"format": CHECKPOINT_FORMAT, "step": step, "phase": phase, "model_spec": model_spec(model),
+            "params": params.model_dump(mode="json"),
+            "model": model.state_dict(), "optimizer": optimizer.state_dict()}
+
+
+@dataclass
+class _Session:
+    """Everything one training call works with."""
+
+    run: RunDir
+    params: TrainParams
+    dataset: str
+    trial_ids: list[str]
+    model: nn.Module
+    optimizer: torch.optim.Optimizer
+    tracker: _Tracker
+
+    def run_phases(self, start: int, bar: Any) -> int:
+        """Train from step ``start`` to the end; returns the steps done."""
+        p, done = self.params, start
+        self.model.train()
+        for phase, begin, end in p.phases():
+            if done >= end:
+                continue
+            samples = phase_dataset(p, self.dataset, self.trial_ids, phase)
+            for batch in phase_loader(p, samples, phase, done - begin, end - done):
+                loss, liquid = train_step(self.model, self.optimizer, p, batch)
+                done += 1
+                self.tracker.add(loss, liquid, int(batch["target"].shape[0]))
+                bar.update()
+                bar.set_postfix(phase=phase, loss=f"{loss:.4f}")
+                self._record(done, phase, done == end)
+        return done
+
+    def _record(self, done: int, phase: Phase, phase_end: bool) -> None:
+        p = self.params
+        if done % p.log_every == 0 or phase_end:
+            append_metrics(self.run, self.tracker.row(done, phase))
+        if done % p.checkpoint_every == 0 or phase_end:
+            state = _checkpoint_state(done, phase, self.model, self.optimizer, p)
+            save_checkpoint(self.run, done, state, p.keep_checkpoints)
+
+
+def train(data: DataSelection, run_dir: str | os.PathLike[str], params: TrainParams | None = None, *,
+          resume: bool = False, progress: bool = True) -> TrainResult:
+    """Train a reference network on a dataset selection into a run directory.
+
+    Args:
+        data: dataset and trial selection.
+        run_dir: the run directory (created; see :mod:`uwlpd.training.rundir`).
+        params: :class:`TrainParams` (default: the paper's recipe).
+        resume: continue the run in ``run_dir`` from its newest checkpoint.
+        progress: show a tqdm progress bar (hidden when not on a terminal).
+
+    Raises:
+        RunDirError: ``run_dir`` holds a run and ``resume`` is false, or the stored run differs.
+        TrainingError: no trials, or nothing fits.
+        LoaderError: the trials cannot give samples (e.g. all shorter than a window).
+    """
+    p = params or TrainParams()
+    started = time.perf_counter()
+    if p.threads:
+        torch.set_num_threads(p.threads)
+    trial_ids = resolve_trials(data)
+    torch.manual_seed(p.seed)
+    model = build_model(p.model, p.inputs, p.fusion, **p.model_options())
+    optimizer = torch.optim.Adam(model.parameters(), lr=p.lr)
+    run = RunDir(run_dir)
+    spec = model_spec(model)
+    start = _prepare_run(run, p, data, trial_ids, spec, resume)
+    if resume:
+        truncate_metrics(run, start)
+    if start:
+        _restore(run, start, model, optimizer)
+    elif p.init_from:
+        init_weights(model, p.init_from)
+    session = _Session(run, p, data.dataset, trial_ids, model, optimizer, _Tracker(p.lr))
+    with tqdm(total=p.total_steps, initial=start, desc=f"train {p.model}", unit="step",
+              disable=None if progress else True) as bar:
+        step = session.run_phases(start, bar)
+    return TrainResult(run.path, start, step, session.tracker.last_loss, time.perf_counter() - started)
