@@ -65,9 +65,10 @@ def hdf5_filters(codec: Codec, dtype: np.dtype[Any]) -> dict[str, Any]:
     """``create_dataset`` keyword arguments for a layout :class:`Codec` (built-in filters only).
 
     HDF5 has no lz4 built in, so :data:`~uwlpd.store.layout.FAST` (color) is stored
-    uncompressed: deflate gains ~1.3x on camera color at ~1/35 of the write speed and makes a
-    frame read ~25x slower. Every other codec becomes deflate level 1 (higher levels gain
-    <5 % at half the speed), after byte shuffle for multi-byte types where the codec shuffles.
+    uncompressed: deflate makes JPEG-decoded camera color ~2x smaller but writes it ~16x and
+    reads a frame ~13x slower (``tools/bench_store.py``, docs/benchmarks.md). Every other codec
+    becomes deflate level 1, after byte shuffle for multi-byte types where the codec shuffles;
+    level 3 makes depth 7.4x instead of 6.1x smaller at 0.7x the speed, level 6 9x at 0.3x.
     """
     from uwlpd.store.layout import FAST
 

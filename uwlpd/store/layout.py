@@ -101,9 +101,21 @@ class ArraySpec:
 
 
 FAST = Codec("lz4", 5, "noshuffle")
+"""Color: blosc lz4. Where it saves less than a third (JPEG-decoded camera color: 1.2-1.3x),
+the Zarr writer stores plain blosc copies, which frame reads copy without decoding; clean
+renders compress 5-150x. zstd would make camera color 1.8x smaller at 1/3 of the write
+speed and 1/4 of the read speed (docs/benchmarks.md)."""
 WORDS = Codec("zstd", 1, "shuffle")
-MASKS = Codec("zstd", 1, "bitshuffle")
+"""Thermal and derived words: byte shuffle + zstd level 1 (thermal ~2.6x; lz4 gives 2.0-2.5x)."""
+FAST_WORDS = Codec("lz4", 9, "shuffle")
+"""Depth: byte shuffle + lz4 (~4.1x on PrimeSense frames). zstd level 1 makes depth 6.8x
+smaller, but a trial only ~5 % smaller in all, at 0.7x the write and 0.5x the decode speed;
+bit shuffle compresses real depth less (docs/benchmarks.md)."""
+MASKS = Codec("lz4", 9, "noshuffle")
+"""Labels (0/1, small integers): lz4, ~200x smaller and decoded in ~20 us a frame; zstd
+would be 3-8x smaller still but 3-15x slower on every random frame read."""
 SMALL = Codec("zstd", 3, "shuffle")
+"""Small arrays that are not per frame (stamps, points)."""
 
 _U8 = np.dtype(np.uint8)
 _U16 = np.dtype(np.uint16)
@@ -115,7 +127,7 @@ TRIAL_ARRAYS: dict[str, ArraySpec] = {
                   description="color-clock stamp of each frame, ns since the Unix epoch"),
         ArraySpec("color", _U8, ("T", "H", "W", 3), None, FAST,
                   description="color image, RGB channel order"),
-        ArraySpec("depth", _U16, ("T", "H", "W"), "mm", WORDS,
+        ArraySpec("depth", _U16, ("T", "H", "W"), "mm", FAST_WORDS,
                   description="depth registered to color, 0 = no reading"),
         ArraySpec("thermal", _U16, ("T", "h", "w"), "degC", WORDS,
                   description="raw thermal counts in the thermal camera's pixels; "

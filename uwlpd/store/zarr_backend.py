@@ -4,15 +4,30 @@ Per-frame arrays are sharded: ``SHARD_FRAMES`` frames per shard file, one frame 
 chunk, so a trial is a handful of files and a single frame is one small read. On a local file
 system a group is written under a hidden ``.partial-*`` name and renamed into place on commit;
 on an object store it is written in place and its ``complete`` attribute is set last.
+
+On a local file system the hot paths bypass zarr-python (see :mod:`uwlpd.store.zarr_direct`):
+frames are read straight from the shard files, and whole shards are encoded and written on a
+pool of worker threads, one shard per task. The files are standard Zarr v3 either way.
+Blosc runs single-threaded per call (``numcodecs.blosc.use_threads = False``, which zarr also
+sets): its threaded mode serializes all callers behind one lock, while the pool keeps every
+core busy with whole chunks. ``zarr.config`` is left as the user has it: zarr's own paths now
+serve only small arrays, object stores and unusual keys, and no setting of
+``threading.max_workers`` or ``async.concurrency`` tried changed zarr's per-chunk cost by
+more than the noise (docs/benchmarks.md).
 """
 
 from __future__ import annotations
 
+import operator
 import os
 import shutil
 import uuid
+from collections import deque
+from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
 
+import numcodecs
 import numpy as np
 import zarr
 from zarr.codecs import BloscCodec
@@ -26,15 +41,34 @@ from uwlpd.store.layout import (
     ArraySpec,
     Codec,
 )
+from uwlpd.store.zarr_direct import ShardLayout, read_frames, shard_layout, write_shard
+
+numcodecs.blosc.use_threads = False
 
 _DIM_NAMES = {"T": "frame", "H": "y", "W": "x", "h": "y", "w": "x", "N": "point", 3: "channel", 2: "xy"}
 
 
+def worker_count() -> int:
+    """Threads used to encode shards: the CPUs this process may run on."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+ZSTD_BLOCK_BYTES = 256 * 1024
+"""Blosc block size for zstd. Blosc's own choice at level 1 is 32 KiB, where zstd spends much
+of its time starting blocks: 256 KiB blocks encode 1.3-1.7x and decode 1.5x faster, and
+compress depth 6.8x instead of 6.3x (thermal: 2.7x instead of 2.8x)."""
+
+
 def zarr_compressor(codec: Codec) -> Any:
-    """The zarr v3 codec for a layout :class:`Codec`."""
+    """The zarr v3 codec for a layout :class:`Codec` (``None``: stored uncompressed)."""
     if codec.cname == "none":
         return None
-    return BloscCodec(cname=codec.cname, clevel=codec.clevel, shuffle=codec.shuffle)
+    blocksize = ZSTD_BLOCK_BYTES if codec.cname == "zstd" else 0
+    return BloscCodec(cname=codec.cname, clevel=codec.clevel, shuffle=codec.shuffle,  # type: ignore[arg-type]
+                      blocksize=blocksize)
 
 
 def _open_store(url: str, read_only: bool) -> Any:
@@ -43,11 +77,68 @@ def _open_store(url: str, read_only: bool) -> Any:
     return zarr.storage.LocalStore(local_path(url), read_only=read_only)
 
 
-class ZarrArray:
-    """An :class:`ArrayHandle` over a zarr array."""
+def frame_selection(key: Any, shape: tuple[int, ...]) -> tuple[range, tuple[Any, ...], bool] | None:
+    """Split an indexing key into frames (axis 0) and the indexing of each frame.
 
-    def __init__(self, array: zarr.Array) -> None:
+    Args:
+        key: what was passed to ``a[key]``.
+        shape: the array's shape.
+
+    Returns:
+        ``(frames, rest, single)``: the frames to read (a range with a positive step), the
+        basic index to apply to the stacked frames after the frame axis, and whether axis 0
+        was an integer (dropped from the result); ``None`` when the key is anything else
+        (lists, masks, negative steps, out-of-range frames): zarr handles those.
+    """
+    rest: tuple[Any, ...] = ()
+    if isinstance(key, tuple):
+        if not key:
+            return range(shape[0]), (), False
+        key, rest = key[0], key[1:]
+        if key is Ellipsis or not _basic_rest(rest, len(shape) - 1):
+            return None
+    if key is Ellipsis:
+        return range(shape[0]), (), False
+    if isinstance(key, slice):
+        if key.step is not None and (not isinstance(key.step, (int, np.integer)) or key.step <= 0):
+            return None
+        return range(*key.indices(shape[0])), rest, False
+    if isinstance(key, (bool, np.bool_)):
+        return None
+    try:
+        frame = operator.index(key)
+    except TypeError:
+        return None
+    frame = frame + shape[0] if frame < 0 else frame
+    if not 0 <= frame < shape[0]:
+        return None
+    return range(frame, frame + 1), rest, True
+
+
+def _basic_rest(rest: tuple[Any, ...], ndim: int) -> bool:
+    ellipses = 0
+    for k in rest:
+        if k is Ellipsis:
+            ellipses += 1
+        elif isinstance(k, slice):
+            if k.step is not None and (not isinstance(k.step, (int, np.integer)) or k.step <= 0):
+                return False
+        elif isinstance(k, (bool, np.bool_)) or not isinstance(k, (int, np.integer)):
+            return False
+    return ellipses <= 1 and len(rest) - ellipses <= ndim
+
+
+class ZarrArray:
+    """An :class:`ArrayHandle` over a zarr array.
+
+    Integer and slice keys on the frame axis (optionally followed by basic indexing of each
+    frame) of a local sharded array are read directly from the shard files; every other key
+    goes through zarr.
+    """
+
+    def __init__(self, array: zarr.Array[Any]) -> None:
         self._array = array
+        self._layout: ShardLayout | None = shard_layout(array)
 
     @property
     def shape(self) -> tuple[int, ...]:
@@ -62,12 +153,113 @@ class ZarrArray:
         return dict(self._array.attrs)
 
     @property
-    def zarr_array(self) -> zarr.Array:
+    def zarr_array(self) -> zarr.Array[Any]:
         """The underlying zarr array."""
         return self._array
 
+    @property
+    def direct(self) -> bool:
+        """Whether frame reads bypass zarr (local sharded array of a supported layout)."""
+        return self._layout is not None
+
     def __getitem__(self, key: Any) -> np.ndarray:
+        if self._layout is not None:
+            selection = frame_selection(key, self._layout.shape)
+            if selection is not None:
+                frames, rest, single = selection
+                data = read_frames(self._layout, frames)
+                if single:
+                    data = data.reshape(self._layout.shape[1:])
+                elif rest:
+                    rest = (slice(None), *rest)
+                return np.ascontiguousarray(data[rest]) if rest else data
         return np.asarray(self._array[key])
+
+
+class ShardPool:
+    """Runs shard writes on worker threads; the first error surfaces in :meth:`wait`.
+
+    At most ``2 * workers`` writes are queued; :meth:`submit` waits for the oldest beyond
+    that, so memory held by pending blocks stays bounded.
+    """
+
+    def __init__(self, workers: int) -> None:
+        self._executor = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="uwlpd-shard")
+        self._pending: deque[Future[None]] = deque()
+        self._limit = 2 * workers
+
+    def submit(self, task: Callable[[], None]) -> None:
+        """Queue ``task``; raises the error of an earlier task if one failed."""
+        while len(self._pending) >= self._limit:
+            self._pending.popleft().result()
+        self._pending.append(self._executor.submit(task))
+
+    def wait(self) -> None:
+        """Wait for every queued task; raise the first error among them."""
+        error: BaseException | None = None
+        while self._pending:
+            future = self._pending.popleft()
+            try:
+                future.result()
+            except BaseException as exc:
+                error = error or exc
+        if error is not None:
+            raise error
+
+    def shutdown(self) -> None:
+        """Drop tasks that have not started, wait for running ones, and stop the threads."""
+        for future in self._pending:
+            future.cancel()
+        self._pending.clear()
+        self._executor.shutdown(wait=True, cancel_futures=True)
+
+
+class ShardedArrayWriter:
+    """What :meth:`ZarrGroupWriter.create_array` returns for a local sharded array.
+
+    ``a[start:stop] = block`` with ``start`` on a shard boundary and ``stop`` at the next
+    boundary (or the array's end) is encoded and written as one shard on the group's
+    :class:`ShardPool`; ``block`` must stay unchanged until the group is committed. Any other
+    assignment waits for the pool and goes through zarr.
+    """
+
+    def __init__(self, array: zarr.Array[Any], layout: ShardLayout, pool: ShardPool) -> None:
+        self._array = array
+        self._layout = layout
+        self._pool = pool
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return self._layout.shape
+
+    @property
+    def dtype(self) -> np.dtype[Any]:
+        return self._layout.dtype
+
+    @property
+    def zarr_array(self) -> zarr.Array[Any]:
+        """The underlying zarr array."""
+        return self._array
+
+    def __setitem__(self, key: Any, value: Any) -> None:
+        shard = self._whole_shard(key, value)
+        if shard is None:
+            self._pool.wait()
+            self._array[key] = value
+            return
+        layout, block = self._layout, value
+        self._pool.submit(lambda: write_shard(layout, shard, block))
+
+    def _whole_shard(self, key: Any, value: Any) -> int | None:
+        if not isinstance(key, slice) or key.step not in (None, 1) or not isinstance(value, np.ndarray):
+            return None
+        n, frames = self._layout.shape[0], self._layout.shard_frames
+        start, stop, _ = key.indices(n)
+        whole = start % frames == 0 and stop == min(start + frames, n) and stop > start
+        fits = value.shape == (stop - start, *self._layout.shape[1:]) and value.dtype == self._layout.dtype
+        if not (whole and fits and value.flags.c_contiguous):
+            return None
+        return start // frames
 
 
 class ZarrGroupWriter(GroupWriter):
@@ -87,11 +279,12 @@ class ZarrGroupWriter(GroupWriter):
         self._group = zarr.open_group(
             backend.store, path=self._path, mode="w", attributes={COMPLETE_ATTR: False}
         )
+        self._pool: ShardPool | None = None
 
     def create_array(self, spec: ArraySpec, shape: tuple[int, ...], attrs: JSONDict) -> Any:
         dims = [_DIM_NAMES.get(d, str(d)) for d in spec.dims]
         compressor = zarr_compressor(spec.codec)
-        return self._group.create_array(
+        array = self._group.create_array(
             spec.name,
             shape=shape,
             dtype=spec.dtype,
@@ -102,8 +295,18 @@ class ZarrGroupWriter(GroupWriter):
             attributes=attrs,
             dimension_names=dims,
         )
+        layout = shard_layout(array) if self._local and spec.per_frame else None
+        if layout is None:
+            return array
+        if self._pool is None:
+            self._pool = ShardPool(worker_count())
+        return ShardedArrayWriter(array, layout, self._pool)
 
     def commit(self, attrs: JSONDict) -> None:
+        if self._pool is not None:
+            self._pool.wait()
+            self._pool.shutdown()
+            self._pool = None
         self._group.attrs.put({**attrs, COMPLETE_ATTR: True})
         if self._local:
             self._move_into_place()
@@ -122,6 +325,9 @@ class ZarrGroupWriter(GroupWriter):
             shutil.rmtree(trash, ignore_errors=True)
 
     def abort(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
         self._backend.delete_group(self._path)
 
 

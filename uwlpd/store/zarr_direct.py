@@ -55,6 +55,11 @@ BLOSC_HEADER = 16
 BLOSC_MEMCPYED = 0x02
 """Blosc header size and the flag of a buffer stored as a plain copy."""
 
+PLAIN_BELOW_RATIO = 1.5
+"""Blosc chunks that compress less than this are written as plain copies (see
+:meth:`BloscChunkCodec.encode`): saving under a third of the bytes is not worth decoding
+every frame (lz4 on JPEG-decoded camera color: 1.2-1.3x, 3x slower frame reads)."""
+
 _CRC_NBYTES = 4
 _IOV_MAX = 1024
 
@@ -62,23 +67,33 @@ _IOV_MAX = 1024
 class ChunkCodec(Protocol):
     """Bytes <-> one inner chunk, for the codecs this module understands."""
 
-    def encode(self, chunk: np.ndarray) -> Any:
-        """The stored bytes of a C-contiguous ``chunk`` (any buffer)."""
+    def encode(self, chunks: Sequence[np.ndarray]) -> list[tuple[Any, ...]]:
+        """The stored bytes of each C-contiguous chunk, as buffers to write one after another."""
 
     def decode_into(self, data: memoryview, out: np.ndarray) -> None:
         """Decode stored ``data`` into the C-contiguous ``out``; raise ``ValueError`` on a size mismatch."""
+
+    def read_direct(self, fd: int, offset: int, nbytes: int, out: np.ndarray) -> bool:
+        """Read a chunk that is stored as its plain bytes straight from the file into ``out``.
+
+        Returns:
+            Whether it was; if not, ``out`` is undefined and the caller reads and decodes.
+        """
 
 
 class RawCodec:
     """Inner codecs ``bytes`` only: the chunk is stored as its little-endian bytes."""
 
-    def encode(self, chunk: np.ndarray) -> Any:
-        return chunk.data.cast("B")
+    def encode(self, chunks: Sequence[np.ndarray]) -> list[tuple[Any, ...]]:
+        return [(chunk.data.cast("B"),) for chunk in chunks]
 
     def decode_into(self, data: memoryview, out: np.ndarray) -> None:
         if len(data) != out.nbytes:
             raise ValueError(f"stored chunk has {len(data)} bytes, expected {out.nbytes}")
         out.data.cast("B")[:] = data
+
+    def read_direct(self, fd: int, offset: int, nbytes: int, out: np.ndarray) -> bool:
+        return nbytes == out.nbytes and os.preadv(fd, [out.data.cast("B")], offset) == nbytes
 
 
 class BloscChunkCodec:
@@ -89,8 +104,28 @@ class BloscChunkCodec:
         self._blosc = numcodecs.Blosc(cname=codec.cname.value, clevel=codec.clevel, shuffle=shuffle,
                                       blocksize=codec.blocksize, typesize=codec.typesize)
 
-    def encode(self, chunk: np.ndarray) -> Any:
-        return self._blosc.encode(chunk)
+    def encode(self, chunks: Sequence[np.ndarray]) -> list[tuple[Any, ...]]:
+        """Blosc-compress a shard's chunks, or store them as plain copies where that does not pay.
+
+        The first chunk is compressed. If blosc keeps it as a plain copy (header + bytes, flag
+        ``BLOSC_MEMCPYED``) or shrinks it less than :data:`PLAIN_BELOW_RATIO`, it and the
+        following chunks of the same size are stored as plain copies without trying: valid
+        blosc that any blosc decoder reads, and that :meth:`read_direct` reads with no
+        decoding. Camera color is such a case (lz4 saves 0-25 % at a third of the read speed);
+        clean renders compress.
+        """
+        out: list[tuple[Any, ...]] = []
+        plain_header: bytes | None = None
+        for chunk in chunks:
+            if plain_header is None or chunk.nbytes != _stored_nbytes(plain_header):
+                data = self._blosc.encode(chunk)
+                if len(data) * PLAIN_BELOW_RATIO <= chunk.nbytes:
+                    out.append((data,))
+                    plain_header = None
+                    continue
+                plain_header = _plain_header(data, chunk.nbytes)
+            out.append((plain_header, chunk.data.cast("B")))
+        return out
 
     def decode_into(self, data: memoryview, out: np.ndarray) -> None:
         nbytes = int.from_bytes(data[4:8], "little") if len(data) >= BLOSC_HEADER else -1
@@ -98,16 +133,11 @@ class BloscChunkCodec:
             raise ValueError(f"blosc chunk holds {nbytes} bytes, expected {out.nbytes}")
         self._blosc.decode(data, out=out)
 
-    def read_stored_copy(self, fd: int, offset: int, nbytes: int, out: np.ndarray) -> bool:
-        """Read a chunk that blosc stored as a plain copy straight into ``out``.
+    def read_direct(self, fd: int, offset: int, nbytes: int, out: np.ndarray) -> bool:
+        """Read a chunk that blosc kept as a plain copy with one ``preadv`` and no decoding.
 
-        Blosc keeps an incompressible buffer as its 16-byte header followed by the bytes
-        unchanged (flag ``BLOSC_MEMCPYED``), so such a chunk needs no second copy: one
-        ``preadv`` fills the header and ``out``.
-
-        Returns:
-            Whether the chunk was such a copy; if not, ``out`` is undefined and the caller
-            decodes the chunk normally.
+        Blosc stores an incompressible buffer as its 16-byte header followed by the bytes
+        unchanged (flag ``BLOSC_MEMCPYED``), as it does for camera color with lz4.
         """
         if nbytes != out.nbytes + BLOSC_HEADER:
             return False
@@ -119,14 +149,27 @@ class BloscChunkCodec:
         return bool(header[2] & BLOSC_MEMCPYED) and stored == out.nbytes and compressed == nbytes
 
 
+def _stored_nbytes(header: bytes) -> int:
+    return int.from_bytes(header[4:8], "little")
+
+
+def _plain_header(compressed: bytes, nbytes: int) -> bytes:
+    """The header blosc writes when it stores ``nbytes`` as a plain copy, made from the header
+    of its compressed output (version, codec, flags, type and block size kept)."""
+    header = bytearray(compressed[:BLOSC_HEADER])
+    header[2] |= BLOSC_MEMCPYED
+    header[12:16] = (nbytes + BLOSC_HEADER).to_bytes(4, "little")
+    return bytes(header)
+
+
 class ZstdChunkCodec:
     """Inner codecs ``bytes`` + ``zstd``."""
 
     def __init__(self, codec: ZstdCodec) -> None:
         self._zstd = numcodecs.Zstd(level=codec.level, checksum=codec.checksum)
 
-    def encode(self, chunk: np.ndarray) -> Any:
-        return self._zstd.encode(chunk)
+    def encode(self, chunks: Sequence[np.ndarray]) -> list[tuple[Any, ...]]:
+        return [(self._zstd.encode(chunk),) for chunk in chunks]
 
     def decode_into(self, data: memoryview, out: np.ndarray) -> None:
         nbytes = zstd_content_size(data)
@@ -137,6 +180,9 @@ class ZstdChunkCodec:
         if nbytes != out.nbytes:
             raise ValueError(f"zstd frame holds {nbytes} bytes, expected {out.nbytes}")
         self._zstd.decode(data, out=out)
+
+    def read_direct(self, fd: int, offset: int, nbytes: int, out: np.ndarray) -> bool:
+        return False
 
 
 def zstd_content_size(data: memoryview) -> int | None:
@@ -240,7 +286,7 @@ def shard_layout(array: zarr.Array[Any]) -> ShardLayout | None:
     encoding = meta.chunk_key_encoding
     zeros = (0,) * (len(shape) - 1)
     return ShardLayout(
-        directory=os.path.join(str(store.root), array.path),
+        directory=os.path.abspath(os.path.join(str(store.root), array.path)),
         shape=shape,
         dtype=dtype,
         fill_value=np.array(meta.fill_value, dtype=dtype),
@@ -381,9 +427,6 @@ def _read_from_shard(layout: ShardLayout, shard: int, frames: range, out: np.nda
         index = shard_index(layout, fd, path)
         first = shard * layout.shard_frames
         rows = [divmod(f - first, layout.chunk_frames) for f in frames]
-        if layout.chunk_frames == 1 and isinstance(layout.codec, RawCodec):
-            _read_raw(layout, fd, path, [index[j] for j, _ in rows], out)
-            return
         if layout.chunk_frames == 1:
             _read_frame_chunks(layout, fd, path, index, [j for j, _ in rows], out)
             return
@@ -399,43 +442,17 @@ def _read_from_shard(layout: ShardLayout, shard: int, frames: range, out: np.nda
         os.close(fd)
 
 
-def _read_raw(
-    layout: ShardLayout, fd: int, path: str, spans: list[tuple[int, int] | None], out: np.ndarray
-) -> None:
-    """Uncompressed one-frame chunks: ``preadv`` straight into ``out``, one call per file run."""
-    frame_nbytes = out[:1].nbytes
-    k = 0
-    while k < len(spans):
-        span = spans[k]
-        if span is None:
-            out[k] = layout.fill_value
-            k += 1
-            continue
-        start, end = span[0], k
-        while end < len(spans) and end - k < _IOV_MAX and (s := spans[end]) is not None:
-            if s[1] != frame_nbytes:
-                raise _corrupt(path, f"a chunk has {s[1]} bytes, expected {frame_nbytes}")
-            if s[0] != start + (end - k) * frame_nbytes:
-                break
-            end += 1
-        views = [out[i:i + 1].data.cast("B") for i in range(k, end)]
-        if os.preadv(fd, views, start) != (end - k) * frame_nbytes:
-            raise _corrupt(path, "it ends before its last chunk")
-        k = end
-
-
 def _read_frame_chunks(
     layout: ShardLayout, fd: int, path: str, index: list[tuple[int, int] | None], chunks: list[int],
     out: np.ndarray,
 ) -> None:
-    """One-frame chunks ``chunks`` of a compressed shard into ``out`` (one frame each)."""
-    codec = layout.codec
+    """One-frame chunks ``chunks`` of a shard into ``out`` (one frame each)."""
     pending: list[tuple[int, int]] = []
     for k, j in enumerate(chunks):
         span = index[j]
         if span is None:
             out[k] = layout.fill_value
-        elif not (isinstance(codec, BloscChunkCodec) and codec.read_stored_copy(fd, *span, out[k:k + 1])):
+        elif not layout.codec.read_direct(fd, *span, out[k:k + 1]):
             pending.append((k, j))
     if pending:
         data = _read_chunks(fd, path, index, sorted({j for _, j in pending}))
@@ -493,8 +510,7 @@ def encode_shard(layout: ShardLayout, block: np.ndarray) -> list[Any]:
         Chunk bytes in chunk order followed by the index and its crc32c.
     """
     index = np.full((layout.chunks_per_shard, 2), EMPTY, dtype="<u8")
-    parts: list[Any] = []
-    offset = 0
+    chunks = []
     for j in range(-(-len(block) // layout.chunk_frames)):
         chunk = block[j * layout.chunk_frames:(j + 1) * layout.chunk_frames]
         if len(chunk) < layout.chunk_frames:
@@ -502,10 +518,13 @@ def encode_shard(layout: ShardLayout, block: np.ndarray) -> list[Any]:
             padded[...] = layout.fill_value
             padded[:len(chunk)] = chunk
             chunk = padded
-        data = layout.codec.encode(np.ascontiguousarray(chunk))
-        nbytes = memoryview(data).nbytes
+        chunks.append(np.ascontiguousarray(chunk))
+    parts: list[Any] = []
+    offset = 0
+    for j, buffers in enumerate(layout.codec.encode(chunks)):
+        nbytes = sum(memoryview(b).nbytes for b in buffers)
         index[j] = (offset, nbytes)
-        parts.append(data)
+        parts.extend(buffers)
         offset += nbytes
     raw = index.tobytes()
     parts.append(raw + google_crc32c.value(raw).to_bytes(_CRC_NBYTES, "little"))
