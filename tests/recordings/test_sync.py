@@ -193,3 +193,21 @@ def test_clocks_that_never_match_are_an_error() -> None:
 def test_one_color_frame_is_not_enough() -> None:
     with pytest.raises(RecordingError, match="at least 2 frames"):
         synchronise(_recording([0], [0], [0]))
+
+
+def test_reindexed_gathers_lazily_and_ranges_are_views() -> None:
+    from uwlpd.recordings.sync import Reindexed, reindexed
+
+    frames = np.arange(5 * 2 * 3).reshape(5, 2, 3)
+    index = np.array([0, 1, 1, 3, 4])
+    lazy = reindexed(frames, index)
+    assert isinstance(lazy, Reindexed) and lazy.shape == (5, 2, 3) and len(lazy) == 5
+    np.testing.assert_array_equal(np.asarray(lazy), frames[index])
+    np.testing.assert_array_equal(lazy[1:4], frames[index[1:4]])
+    np.testing.assert_array_equal(lazy[2], frames[1])
+    np.testing.assert_array_equal(lazy[np.array([4, 0])], frames[[4, 0]])
+    np.testing.assert_array_equal(lazy[1:3, 1], frames[index[1:3]][:, 1])
+    np.testing.assert_array_equal(lazy[3, 0], frames[3, 0])
+    assert [f.tolist() for f in lazy] == [frames[i].tolist() for i in index]
+    view = reindexed(frames, np.array([1, 2, 3]))
+    assert isinstance(view, np.ndarray) and np.shares_memory(view, frames)

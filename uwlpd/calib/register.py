@@ -5,6 +5,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from uwlpd.recordings.sync import Reindexed
+
 
 def valid_mask(affine: np.ndarray, thermal_size: tuple[int, int], color_size: tuple[int, int]) -> np.ndarray:
     """(H, W) bool: color pixels the thermal camera sees under ``affine``.
@@ -21,7 +23,7 @@ def valid_mask(affine: np.ndarray, thermal_size: tuple[int, int], color_size: tu
     return warped >= np.float32(0.999)
 
 
-def register(frames: np.ndarray, affine: np.ndarray, color_size: tuple[int, int]) -> np.ndarray:
+def register(frames: np.ndarray | Reindexed, affine: np.ndarray, color_size: tuple[int, int]) -> np.ndarray:
     """Warp thermal frames into color pixels, bilinear.
 
     Args:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from uwlpd.recordings.sync import Frames
+
 
 def near_mask(depth_mm: np.ndarray, near_m: float) -> np.ndarray:
     """Pixels with a depth reading nearer than ``near_m``: bool, same shape as ``depth_mm``."""
@@ -11,8 +13,8 @@ def near_mask(depth_mm: np.ndarray, near_m: float) -> np.ndarray:
     return (depth_mm > 0) & (depth_mm < limit)
 
 
-def depth_filter(liquid: np.ndarray, depth_mm: np.ndarray, near_m: float | None) -> np.ndarray:
+def depth_filter(liquid: np.ndarray, depth_mm: Frames, near_m: float | None) -> np.ndarray:
     """``liquid`` without the pixels nearer than ``near_m`` (unchanged when ``near_m`` is None)."""
     if near_m is None:
         return liquid
-    return np.asarray(liquid & ~near_mask(depth_mm, near_m))
+    return np.asarray(liquid & ~near_mask(np.asarray(depth_mm), near_m))

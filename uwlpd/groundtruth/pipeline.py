@@ -14,6 +14,7 @@ from uwlpd.groundtruth.depth_filter import depth_filter
 from uwlpd.groundtruth.params import GroundTruthParams
 from uwlpd.groundtruth.table import PlaneFit, drop_table, find_target, fit_table_plane, median_depth
 from uwlpd.meta.trial import CameraModel
+from uwlpd.recordings.sync import Frames
 from uwlpd.store.layout import THERMAL_ADD_OFFSET, THERMAL_SCALE_FACTOR
 
 
@@ -31,8 +32,8 @@ class GroundTruthInputs:
         near_m: depth filter distance the trial asks for.
     """
 
-    depth_mm: np.ndarray
-    thermal: np.ndarray
+    depth_mm: Frames
+    thermal: Frames
     affine: np.ndarray
     camera: CameraModel
     scale_factor: float = THERMAL_SCALE_FACTOR

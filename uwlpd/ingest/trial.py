@@ -17,7 +17,7 @@ from uwlpd.groundtruth import GroundTruthInputs, GroundTruthParams, ground_truth
 from uwlpd.meta.calibration import CalibrationMeta
 from uwlpd.meta.trial import CameraModel, InputDigest, Provenance, RobotTrialMeta, parse_trial_meta
 from uwlpd.recordings import Recording, open_recording
-from uwlpd.recordings.sync import synchronise
+from uwlpd.recordings.sync import Frames, reindexed, synchronise
 from uwlpd.store.layout import THERMAL_ADD_OFFSET, THERMAL_SCALE_FACTOR
 
 GROUND_TRUTH_STEPS = ("register", "normalize", "threshold", "table", "depth_filter")
@@ -28,7 +28,7 @@ class ConvertedTrial:
     """A trial ready to be written: metadata, arrays, timings per stage (s)."""
 
     meta: RobotTrialMeta
-    arrays: dict[str, np.ndarray]
+    arrays: dict[str, Frames]
     timings_s: dict[str, float] = field(default_factory=dict)
 
 
@@ -94,9 +94,9 @@ def convert_recording(
     timings["decode"] = time.perf_counter() - start
     _check_sizes(recording, calibration)
     sync = synchronise(recording)
-    color = recording.color.frames[sync.color]
-    depth = recording.depth.frames[sync.depth]
-    counts = recording.thermal.frames[sync.thermal]
+    color = reindexed(recording.color.frames, sync.color)
+    depth = reindexed(recording.depth.frames, sync.depth)
+    counts = reindexed(recording.thermal.frames, sync.thermal)
     timings["sync"] = time.perf_counter() - start - timings["decode"]
     gt = ground_truth(_inputs(meta, calibration, depth, counts), params, where=f"trial {meta.trial_id!r}")
     timings.update({f"groundtruth.{k}": v for k, v in gt.timings_s.items()})
@@ -129,7 +129,7 @@ def _size(size: list[int]) -> str:
 
 
 def _inputs(
-    meta: RobotTrialMeta, calibration: CalibrationMeta, depth: np.ndarray, counts: np.ndarray
+    meta: RobotTrialMeta, calibration: CalibrationMeta, depth: Frames, counts: Frames
 ) -> GroundTruthInputs:
     camera: CameraModel = meta.color_camera  # type: ignore[assignment]
     return GroundTruthInputs(

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -81,3 +83,58 @@ def synchronise(recording: Recording, tolerance_ns: int | None = None) -> SyncRe
     )
     kept = np.flatnonzero(keep)
     return SyncResult(color[kept], kept, depth_idx[kept], thermal_idx[kept], quality)
+
+
+class Reindexed:
+    """Frames of a stream in the order of an index array, gathered only when read.
+
+    ``Reindexed(frames, index)[k]`` is ``frames[index[k]]``; slices and index arrays work the
+    same way. Writing a synchronised trial block by block then gathers each block once, instead
+    of copying whole streams first.
+    """
+
+    def __init__(self, frames: np.ndarray, index: np.ndarray) -> None:
+        self._frames = frames
+        self._index = np.asarray(index, dtype=np.int64)
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return (len(self._index), *self._frames.shape[1:])
+
+    @property
+    def dtype(self) -> np.dtype[Any]:
+        return self._frames.dtype
+
+    @property
+    def ndim(self) -> int:
+        return self._frames.ndim
+
+    def __len__(self) -> int:
+        return len(self._index)
+
+    def __getitem__(self, key: Any) -> np.ndarray:
+        if isinstance(key, tuple):
+            return self[key[0]][(slice(None), *key[1:])] if not isinstance(key[0], (int, np.integer)) \
+                else self[key[0]][key[1:]]
+        picked = self._index[key]
+        out: np.ndarray = self._frames[int(picked)] if np.ndim(picked) == 0 else self._frames[picked]
+        return out
+
+    def __iter__(self) -> Iterator[np.ndarray]:
+        for i in self._index:
+            yield self._frames[int(i)]
+
+    def __array__(self, dtype: Any = None, copy: Any = None) -> np.ndarray:
+        out = self._frames[self._index]
+        return out.astype(dtype) if dtype is not None else out
+
+
+Frames = np.ndarray | Reindexed
+"""A stack of frames (T, ...): an array, or a lazily gathered :class:`Reindexed` one."""
+
+
+def reindexed(frames: np.ndarray, index: np.ndarray) -> Frames:
+    """``frames`` in ``index`` order: a view when ``index`` is a contiguous range, else lazy."""
+    if len(index) and np.array_equal(index, np.arange(index[0], index[0] + len(index))):
+        return frames[int(index[0]):int(index[0]) + len(index)]
+    return Reindexed(frames, index)
