@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from functools import partial
 from pathlib import Path
@@ -70,9 +71,9 @@ def synth() -> None:
 @click.option(
     "--workers",
     type=click.IntRange(min=1),
-    default=1,
-    show_default=True,
-    help="Processes that render frames.",
+    default=min(os.cpu_count() or 1, 4),
+    show_default="this machine's cores, at most 4",
+    help="Processes that render frames (the output does not depend on it).",
 )
 @click.option("--overwrite", is_flag=True, help="Replace trial directories that exist.")
 @handle_errors
