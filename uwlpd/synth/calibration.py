@@ -20,7 +20,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from uwlpd.errors import SynthError
 from uwlpd.meta import BoardSpec, check_id
 from uwlpd.synth import sensors
-from uwlpd.synth.camera import Camera, Rig, make_rig
+from uwlpd.synth.camera import Camera, Rig, make_rig, rig_truth
 from uwlpd.synth.output import building_dir
 from uwlpd.synth.render import StaticLayer, build_static
 from uwlpd.synth.robot import EPOCH_NS, ClockParams
@@ -195,12 +195,7 @@ def _truth(
     board_depth = float(np.nanmean(depth))
     return Truth(
         kind="calibration",
-        color_K=rig.color.K,
-        thermal_K=rig.thermal.K,
-        color_pose=rig.color.pose,
-        thermal_pose=rig.thermal.pose,
-        affine_thermal_to_color=rig.affine_at_depth(board_depth),
-        affine_depth_m=board_depth,
+        **rig_truth(rig, board_depth),
         color_stamp_ns=stamps,
         extra={"board_visible": visible, "board_depth_m": depth, "corners_color": cc, "corners_thermal": ct},
     )

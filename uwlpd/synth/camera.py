@@ -8,6 +8,7 @@ with a camera-frame z component of 1, so the ray parameter of a hit *is* its z-d
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -173,6 +174,15 @@ class Rig:
         out: F64 = np.array(m[:2], dtype=np.float64)
         out[:, 2] += shift
         return out
+
+
+def rig_truth(rig: Rig, depth_m: float) -> dict[str, Any]:
+    """The :class:`~uwlpd.synth.truth.Truth` fields a rig determines, with its affine at ``depth_m``."""
+    return {
+        "color_K": rig.color.K, "thermal_K": rig.thermal.K, "color_pose": rig.color.pose,
+        "thermal_pose": rig.thermal.pose, "affine_thermal_to_color": rig.affine_at_depth(depth_m),
+        "affine_depth_m": depth_m,
+    }
 
 
 def make_rig(scale: float = 1.0, baseline_m: tuple[float, float] = (0.005, -0.02)) -> Rig:

@@ -29,7 +29,7 @@ from uwlpd.errors import SynthError
 from uwlpd.meta import RobotTrialMeta, RobotVariables, check_id, parse_trial_meta
 from uwlpd.meta.vocab import ROBOT_VOCABULARY, UNSEEN_TEST_TARGETS
 from uwlpd.synth import sensors
-from uwlpd.synth.camera import Rig, make_rig
+from uwlpd.synth.camera import Rig, make_rig, rig_truth
 from uwlpd.synth.output import building_dir
 from uwlpd.synth.render import build_static, render_view
 from uwlpd.synth.scene import Phenomena, Scene
@@ -242,12 +242,7 @@ class TrialRenderer:
             onset_frame = int(hits[0]) if hits.size else -1
         return Truth(
             kind="robot",
-            color_K=rig.color.K,
-            thermal_K=rig.thermal.K,
-            color_pose=rig.color.pose,
-            thermal_pose=rig.thermal.pose,
-            affine_thermal_to_color=rig.affine_at_depth(depth_m),
-            affine_depth_m=depth_m,
+            **rig_truth(rig, depth_m),
             color_stamp_ns=color_stamp_ns,
             table_plane=np.array([*n_c, d]),
             onset_frame=onset_frame,
