@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -30,6 +31,7 @@ SCENES = {
     "lid": ({"late_onset": True, "noise": True, "lid": True}, {}),
     "person": ({"late_onset": True, "noise": True}, {"motion": "moderate"}),
     "empty": ({"late_onset": True, "noise": True}, {"fill": 0}),
+    "moving": ({"late_onset": True, "noise": True}, {"motion": "high", "target": "pan"}),
 }
 
 
@@ -61,11 +63,16 @@ def scenes(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 def labels(recording: Path, calibration: CalibrationResult, **params: object) -> tuple[np.ndarray, np.ndarray]:
     """(predicted, true) visible-liquid masks on the trial's frames."""
     converted = convert_recording(str(recording), calibration.meta, GroundTruthParams(**params))  # type: ignore[arg-type]
+    return _with_truth(recording, converted.arrays)
+
+
+def _with_truth(recording: Path, arrays: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+    converted_time = np.asarray(arrays["time_ns"])
     truth = load_truth(recording / "truth.npz")
-    index = np.searchsorted(truth.color_stamp_ns, converted.arrays["time_ns"])
-    assert (truth.color_stamp_ns[index] == converted.arrays["time_ns"]).all()
+    index = np.searchsorted(truth.color_stamp_ns, converted_time)
+    assert (truth.color_stamp_ns[index] == converted_time).all()
     assert truth.liquid is not None
-    return converted.arrays["labels/liquid"].astype(bool), truth.liquid[index].astype(bool)
+    return np.asarray(arrays["labels/liquid"]).astype(bool), truth.liquid[index].astype(bool)
 
 
 def mean_iou(pred: np.ndarray, true: np.ndarray) -> float:
@@ -118,3 +125,11 @@ def test_onset_earns_its_place(scenes: dict[str, Path], calibration: Calibration
     without = pooled_iou(*labels(scenes[scene], calibration, use_onset=False))
     assert without < with_step - 0.05
     assert with_step >= pooled_iou(*labels(scenes["plain"], calibration)) - 0.02
+
+
+def test_finding_a_moving_target_earns_its_place(scenes: dict[str, Path], calibration: CalibrationResult) -> None:
+    """A hand slides a shallow pan: its liquid lies near the table plane, so the table step keeps
+    it only inside the target's hull, which must follow the pan."""
+    with_step = mean_iou(*labels(scenes["moving"], calibration))
+    without = mean_iou(*labels(scenes["moving"], calibration, track_target=False))
+    assert without < with_step - 0.1 and with_step >= 0.86

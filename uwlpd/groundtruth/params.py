@@ -23,6 +23,7 @@ class GroundTruthParams(BaseModel):
     use_onset: bool = Field(True, description="Frames before onset reuse the onset frame's min/max.")
     use_table: bool = Field(True, description="Drop liquid on the table plane (a spill soaked into the towel).")
     use_depth_filter: bool = Field(True, description="Drop liquid nearer than near_m where a trial asks for it.")
+    track_target: bool = Field(True, description="Find the target again every few frames where it can move.")
     near_m: float | None = Field(None, gt=0, description="Depth filter distance, m; a trial's own near_m wins.")
     plane_voxel_m: float = Field(0.01, gt=0, description="Voxel size of the cloud the plane is fitted to, m.")
     plane_distance_m: float = Field(0.008, gt=0, description="RANSAC inlier distance of the plane fit, m.")

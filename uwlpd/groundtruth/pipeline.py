@@ -129,7 +129,7 @@ def _table_step(liquid: np.ndarray, inputs: GroundTruthInputs, params: GroundTru
     plane = fit_table_plane(reference, inputs.camera, params, where)
     target = find_target(reference, inputs.camera, plane.plane, params)
     for t in np.flatnonzero(liquid.reshape(len(liquid), -1).any(axis=1)):
-        if inputs.moving_target and t % params.target_every_frames == 0:
+        if inputs.moving_target and params.track_target and t % params.target_every_frames == 0:
             target = find_target(depth[t], inputs.camera, plane.plane, params) or target
         drop_table(liquid[t], depth[t], inputs.camera, plane.plane, target, params)
     return plane

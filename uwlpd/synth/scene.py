@@ -222,7 +222,7 @@ class Scene:
         """(3,) target base centre; moved by the hand under high motion."""
         if self.variables.motion != "high":
             return np.zeros(3)
-        amp = 0.25 * self.target.radius_bottom_m
+        amp = 0.6 * self.target.radius_bottom_m
         p = self._phase
         return np.array(
             [
