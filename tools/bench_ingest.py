@@ -70,6 +70,26 @@ def pipeline_once(recording: Path, calib: Path, out: Path) -> tuple[float, dict[
     return done - start, {**converted.timings_s, "write": done - write}
 
 
+def accuracy(dataset: Path, trials: list[Path]) -> None:
+    """Mean IoU over frames with liquid of each ingested trial against the generator's truth."""
+    from uwlpd.store.dataset import open_dataset
+    from uwlpd.synth.truth import load_truth
+
+    print("\nground truth against the generator's truth (full size):")
+    with open_dataset(dataset) as ds:
+        for raw in trials:
+            trial = ds.trials[raw.name]
+            truth = load_truth(raw / "truth.npz")
+            assert truth.liquid is not None
+            true = truth.liquid[np.searchsorted(truth.color_stamp_ns, trial.time_ns[:])].astype(bool)
+            pred = trial.labels.liquid[:].astype(bool)
+            frames = np.flatnonzero(true.reshape(len(true), -1).any(axis=1))
+            ious = [(pred[t] & true[t]).sum() / (pred[t] | true[t]).sum() for t in frames]
+            v = trial.meta.variables
+            print(f"  {raw.name}  {v.source} -> {v.target}, {v.motion} motion: mean IoU {np.mean(ious):.3f} "
+                  f"over {len(frames)} frames with liquid (target >= 0.90)")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--frames", type=int, default=450)
@@ -109,6 +129,7 @@ def main() -> None:
         print(f"\n2 workers, {len(trials)} trials: {wall:.2f} s wall, {per_trial:.2f} s per {duration:.0f} s trial"
               f" = {duration / per_trial:.2f}x real time (target >= 2x)")
         print(f"median floor {statistics.median(floors):.2f} s, median pipeline {statistics.median(pipes):.2f} s")
+        accuracy(work / "two.zarr", trials)
     finally:
         shutil.rmtree(work, ignore_errors=True)
         if args.keep is None:
