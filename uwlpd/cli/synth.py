@@ -19,7 +19,15 @@ from uwlpd.synth.scene import Phenomena
 T = TypeVar("T")
 
 FORMAT_CHOICE = click.Choice(["mcap", "ros1", "folder"])
-PHENOMENA = ("spill", "lid", "late_onset", "noise")
+PHENOMENA = tuple(Phenomena.model_fields)
+
+phenomena_option = click.option(
+    "--phenomena",
+    "phenomena",
+    multiple=True,
+    type=click.Choice(PHENOMENA),
+    help="Switch on exactly these phenomena (repeat the option); default: late_onset, noise.",
+)
 
 
 def _phenomena(names: tuple[str, ...], none: bool) -> Phenomena:
@@ -60,13 +68,7 @@ def synth() -> None:
 @click.option(
     "--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seed of the trial set."
 )
-@click.option(
-    "--phenomena",
-    "phenomena",
-    multiple=True,
-    type=click.Choice(PHENOMENA),
-    help="Switch on exactly these phenomena (repeat the option); default: late_onset, noise.",
-)
+@phenomena_option
 @click.option("--no-phenomena", is_flag=True, help="Switch every phenomenon off.")
 @click.option(
     "--workers",
@@ -199,13 +201,7 @@ def sim(out: Path, renders: int, frames: int, size: str, seed: int, overwrite: b
 @click.option(
     "--frames", type=click.IntRange(min=2), default=450, show_default=True, help="Trial length, frames."
 )
-@click.option(
-    "--phenomena",
-    "phenomena",
-    multiple=True,
-    type=click.Choice(PHENOMENA),
-    help="Switch on exactly these phenomena; default: late_onset, noise.",
-)
+@phenomena_option
 @handle_errors
 def preview(out: Path, seed: int, index: int, frames: int, phenomena: tuple[str, ...]) -> None:
     """Write a PNG contact sheet (color, depth, thermal, true liquid) of one synthetic trial."""
