@@ -17,14 +17,14 @@ from uwlpd.calib.calibrate import (
     save_calibration,
 )
 from uwlpd.calib.detect import orient_like
-from uwlpd.calib.fit import apply_affine, fit_affine, fit_frames, rmse
-from uwlpd.calib.sources import BoardFrame, frames_from_folder
+from uwlpd.calib.fit import ThermalMap, apply_affine, fit_affine, fit_frames, rmse
+from uwlpd.calib.sources import BoardFrame, board_frames, frames_from_folder
 from uwlpd.cli.main import cli
 from uwlpd.errors import CalibrationError
 from uwlpd.meta.calibration import BoardSpec
 from uwlpd.synth.calibration import CalibrationParams as BoardRecording
 from uwlpd.synth.calibration import write_calibration_recording
-from uwlpd.synth.truth import load_truth
+from uwlpd.synth.truth import Truth, load_truth
 
 AFFINE = np.array([[0.9, -0.05, 12.0], [0.04, 0.95, -7.5]])
 
@@ -79,19 +79,58 @@ def board_recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return write_calibration_recording(out, BoardRecording(poses=5, frames_per_pose=2, gap_frames=1, scale=0.5))
 
 
+def true_affine_at(truth: Truth, depth_m: float) -> np.ndarray:
+    assert truth.parallax_px_m is not None
+    out = truth.affine_thermal_to_color.copy()
+    out[:, 2] += truth.parallax_px_m * (1 / depth_m - 1 / truth.affine_depth_m)
+    return out
+
+
 def test_synthetic_board_recovers_true_affine(board_recording: Path) -> None:
     result = calibrate_path(str(board_recording))
     truth = load_truth(board_recording / "truth.npz")
     assert result.meta.rmse_px <= 0.5
     assert len(result.frames_without_board) >= 3  # gap frames with the board out of view
-    fitted = np.asarray(result.meta.affine)
+    fitted = ThermalMap.from_meta(result.meta)
+    assert fitted.parallax is not None and fitted.reference_depth_m is not None
+    # the boards stand 0.54-0.69 m away: the parallax is measured, within 5 % of the true one
+    assert np.linalg.norm(fitted.parallax - truth.parallax_px_m) < 0.05 * np.linalg.norm(truth.parallax_px_m)
     # at the detected corners (the board's depth) the fitted map is the true one within 0.5 px RMS
-    true_points = apply_affine(truth.affine_thermal_to_color, result.points_thermal)
-    assert rmse(fitted, result.points_thermal, true_points) <= 0.5
-    # and so it is over the whole thermal image (a 9x9 grid of points, extrapolating past the board)
+    reference = fitted.reference_depth_m
+    true_points = apply_affine(true_affine_at(truth, reference), result.points_thermal)
+    assert rmse(fitted.affine, result.points_thermal, true_points) <= 0.5
+    # and so it is over the whole thermal image (a 9x9 grid of points, extrapolating past the
+    # board), at the reference depth and at the table's depth and nearer, where no board stood
     w, h = result.meta.thermal_size
     probe = np.stack(np.meshgrid(np.linspace(0, w, 9), np.linspace(0, h, 9)), -1).reshape(-1, 2)
-    assert rmse(fitted, probe, apply_affine(truth.affine_thermal_to_color, probe)) <= 0.5
+    for depth in (reference, truth.affine_depth_m, 0.45, 0.9):
+        assert rmse(fitted.affine_at(depth), probe, apply_affine(true_affine_at(truth, depth), probe)) <= 0.5
+
+
+def test_fit_parallax_exact() -> None:
+    """Boards at three depths, corners mapped by an affine plus parallax: both come back exactly."""
+    parallax, reference = np.array([2.9, -11.5]), 0.6
+    frames, inverse_depth = {}, {}
+    for i, depth in enumerate((0.5, 0.6, 0.75)):
+        pt = grid(origin=(40.0 + 15 * i, 30.0 + 10 * i))
+        frames[f"f{i}"] = (pt, apply_affine(AFFINE, pt) + parallax * (1 / depth - 1 / reference))
+        inverse_depth[f"f{i}"] = np.full(len(pt), 1 / depth)
+    fit = fit_frames(frames, inverse_depth=inverse_depth)
+    assert fit.map.parallax is not None and fit.map.reference_depth_m == pytest.approx(reference)
+    np.testing.assert_allclose(fit.map.parallax, parallax, atol=1e-9)
+    np.testing.assert_allclose(fit.affine, AFFINE, atol=1e-9)
+    assert fit.rmse_px < 1e-9 and fit.rejected == []
+    # the plain affine cannot follow: it is off by the parallax between the depths
+    assert fit_frames(frames).rmse_px > 0.5
+
+
+def test_boards_at_one_depth_fit_no_parallax(board_recording: Path) -> None:
+    frames = list(board_frames(str(board_recording)))
+    flat = [BoardFrame(f.name, f.color, f.thermal, None) for f in frames]  # no depth
+    assert calibrate(flat).meta.parallax_px_m is None
+    assert calibrate(frames, CalibrationParams(min_depth_span_m=0.5)).meta.parallax_px_m is None
+    assert calibrate(frames, CalibrationParams(parallax=False)).meta.reference_depth_m is None
+    assert calibrate(frames).meta.parallax_px_m is not None
 
 
 def test_save_and_load(board_recording: Path, tmp_path: Path) -> None:

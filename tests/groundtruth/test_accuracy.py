@@ -32,6 +32,7 @@ SCENES = {
     "person": ({"late_onset": True, "noise": True}, {"motion": "moderate"}),
     "empty": ({"late_onset": True, "noise": True}, {"fill": 0}),
     "moving": ({"late_onset": True, "noise": True}, {"motion": "high", "target": "pan"}),
+    "mug": ({"late_onset": True, "noise": True}, {"source": "mug", "target": "tan_mug"}),
 }
 
 
@@ -87,13 +88,26 @@ def pooled_iou(pred: np.ndarray, true: np.ndarray) -> float:
     return float((pred & true).sum() / max((pred | true).sum(), 1))
 
 
-def test_accuracy_on_a_plain_trial(scenes: dict[str, Path], calibration: CalibrationResult) -> None:
-    pred, true = labels(scenes["plain"], calibration)
-    # Measured 0.88 at half size: the 2 cm thermal-color baseline shifts the stream by about a
-    # pixel and lets the thermal camera see over the container's front lip (docs/pipeline.md).
-    assert mean_iou(pred, true) >= 0.86
-    no_liquid = ~true.reshape(len(true), -1).any(axis=1)
-    assert no_liquid.any() and float((~pred[no_liquid]).mean()) >= 0.999  # before onset: (almost) empty
+def test_accuracy_against_the_truth(scenes: dict[str, Path], calibration: CalibrationResult) -> None:
+    """A cup into a bowl and a mug into a mug (a small pool, a quarter of its liquid in the stream)."""
+    ious = []
+    for scene in ("plain", "mug"):
+        pred, true = labels(scenes[scene], calibration)
+        ious.append(mean_iou(pred, true))
+        no_liquid = ~true.reshape(len(true), -1).any(axis=1)
+        assert no_liquid.any() and float((~pred[no_liquid]).mean()) >= 0.999  # before onset: (almost) empty
+    # measured 0.93 and 0.89 at half size (docs/pipeline.md): the misses are 1 px edges
+    assert np.mean(ious) >= 0.90 and min(ious) >= 0.85
+
+
+def test_registration_at_depth_earns_its_place(scenes: dict[str, Path], calibration: CalibrationResult) -> None:
+    """The 2 cm baseline: with the affine alone the pool's image is a pixel off and the thermal
+    camera's view over the container's front lip is labelled as liquid on the lip."""
+    assert calibration.meta.parallax_px_m is not None
+    for scene in ("plain", "mug"):
+        with_step = mean_iou(*labels(scenes[scene], calibration))
+        without = mean_iou(*labels(scenes[scene], calibration, use_parallax=False))
+        assert without < with_step - 0.01
 
 
 def test_empty_trial_is_empty(scenes: dict[str, Path], calibration: CalibrationResult) -> None:

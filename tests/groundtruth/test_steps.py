@@ -66,10 +66,11 @@ def test_ranges_ignore_invalid_pixels() -> None:
 
 
 def test_depth_filter() -> None:
-    depth = np.array([[0, 400, 600, 800]], np.uint16)
-    liquid = np.ones((1, 4), bool)
-    np.testing.assert_array_equal(near_mask(depth, 0.5), [[False, True, False, False]])
-    np.testing.assert_array_equal(depth_filter(liquid, depth, 0.7), [[True, False, False, True]])
+    depth = np.array([[0, 400, 600, 800, 0]], np.uint16)
+    liquid = np.ones((1, 5), bool)
+    # the pixel without a reading beside the near one is its lost edge; the one beside 800 mm is not
+    np.testing.assert_array_equal(near_mask(depth, 0.5), [[True, True, False, False, False]])
+    np.testing.assert_array_equal(depth_filter(liquid, depth, 0.7), [[False, False, False, True, True]])
     assert depth_filter(liquid, depth, None) is liquid
 
 

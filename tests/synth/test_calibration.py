@@ -58,13 +58,17 @@ def test_board_found_in_both_cameras_exactly_where_the_truth_says(calib_dir: Pat
 
 
 def test_true_affine_maps_true_corners(calib_dir: Path) -> None:
-    # exact at the mean board depth; the boards' small tilts and depth spread add parallax
+    # exact at each board's depth once the parallax is added; the boards' small tilts remain
     truth = load_truth(calib_dir)
     vis = truth.extra["board_visible"]
-    pt = truth.extra["corners_thermal"][vis].reshape(-1, 2)
-    pc = truth.extra["corners_color"][vis].reshape(-1, 2)
-    mapped = np.concatenate([pt, np.ones((len(pt), 1))], 1) @ truth.affine_thermal_to_color.T
-    assert np.sqrt(((mapped - pc) ** 2).sum(1).mean()) < 0.5
+    depths = truth.extra["board_depth_m"][vis]
+    assert depths.max() - depths.min() > 0.1  # the poses step through depth
+    assert truth.parallax_px_m is not None
+    for pt, pc, z in zip(truth.extra["corners_thermal"][vis], truth.extra["corners_color"][vis], depths, strict=True):
+        affine = truth.affine_thermal_to_color.copy()
+        affine[:, 2] += truth.parallax_px_m * (1 / z - 1 / truth.affine_depth_m)
+        mapped = np.concatenate([pt, np.ones((len(pt), 1))], 1) @ affine.T
+        assert np.sqrt(((mapped - pc) ** 2).sum(1).mean()) < 0.5
 
 
 def test_sidecar_and_board_size(tmp_path: Path, calib_dir: Path) -> None:

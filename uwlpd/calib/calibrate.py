@@ -34,6 +34,13 @@ class CalibrationParams(BaseModel):
     reject_factor: float = Field(3.0, gt=1, description="Frame outlier: RMSE > factor x median ...")
     reject_floor_px: float = Field(1.0, ge=0, description="... and > this many px.")
     every: int = Field(1, ge=1, description="Use every n-th frame of a recording.")
+    parallax: bool = Field(
+        True, description="Fit the parallax of the cameras' baseline too, where every view has depth at its "
+        "corners and the boards' depths span at least min_depth_span_m."
+    )
+    min_depth_span_m: float = Field(
+        0.08, gt=0, description="Smallest spread (max - min) of the views' board depths to fit the parallax, m."
+    )
 
 
 @dataclass(frozen=True)
@@ -76,6 +83,7 @@ def calibrate(
     """
     params = params or CalibrationParams()
     found: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    inverse_depth: dict[str, np.ndarray | None] = {}
     missing: list[str] = []
     sizes: tuple[list[int], list[int]] | None = None
     for frame in frames:
@@ -83,7 +91,11 @@ def calibrate(
             [frame.color.shape[1], frame.color.shape[0]], [frame.thermal.shape[1], frame.thermal.shape[0]]
         )
         pair = detect_pair(frame, params.board)
-        (missing.append(frame.name) if pair is None else found.__setitem__(frame.name, pair))
+        if pair is None:
+            missing.append(frame.name)
+        else:
+            found[frame.name] = pair
+            inverse_depth[frame.name] = corner_inverse_depth(frame.depth, pair[1])
         if progress is not None:
             progress()
     if sizes is None:
@@ -94,7 +106,9 @@ def calibrate(
             f"{len(found)} of {len(found) + len(missing)} frames ({', '.join(found) or 'none'}); "
             f"at least {params.min_frames} are needed"
         )
-    fit = fit_frames(found, reject_factor=params.reject_factor, reject_floor_px=params.reject_floor_px)
+    depths = _parallax_depths(inverse_depth, params)
+    fit = fit_frames(found, reject_factor=params.reject_factor, reject_floor_px=params.reject_floor_px,
+                     inverse_depth=depths)
     if not np.isfinite(fit.rmse_px) or fit.rmse_px > params.max_rmse_px:
         raise CalibrationError(
             f"{source}: the affine fit has RMSE {fit.rmse_px:.3f} px over {len(fit.used)} frames, above the "
@@ -102,6 +116,8 @@ def calibrate(
         )
     meta = validate_model(CalibrationMeta, {
         "calibration_id": calibration_id, "affine": fit.affine.tolist(), "rmse_px": fit.rmse_px,
+        "parallax_px_m": None if fit.map.parallax is None else fit.map.parallax.tolist(),
+        "reference_depth_m": fit.map.reference_depth_m,
         "frame_rmse_px": fit.frame_rmse_px, "frames_used": fit.used, "frames_rejected": fit.rejected,
         "board": params.board.model_dump(), "color_size": sizes[0], "thermal_size": sizes[1], "source": source,
         "uwlpd_version": __version__, "created": dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
@@ -109,6 +125,32 @@ def calibrate(
     pt = np.concatenate([found[n][0] for n in fit.used]).astype(np.float32)
     pc = np.concatenate([found[n][1] for n in fit.used]).astype(np.float32)
     return CalibrationResult(meta, pc, pt, fit, list(found), missing)
+
+
+def corner_inverse_depth(depth_mm: np.ndarray | None, corners: np.ndarray, radius: int = 2) -> np.ndarray | None:
+    """(N,) 1 / depth (1/m) at each color corner: the median reading of the (2r+1)^2 pixels around
+    it; ``None`` without a depth image or where a corner has no reading near it."""
+    if depth_mm is None:
+        return None
+    h, w = depth_mm.shape
+    out = np.empty(len(corners))
+    for i, (x, y) in enumerate(np.rint(corners).astype(int)):
+        patch = depth_mm[max(y - radius, 0):y + radius + 1, max(x - radius, 0):x + radius + 1]
+        readings = patch[patch > 0]
+        if readings.size == 0 or not (0 <= x < w and 0 <= y < h):
+            return None
+        out[i] = 1000.0 / float(np.median(readings))
+    return out
+
+
+def _parallax_depths(inverse_depth: dict[str, np.ndarray | None],
+                     params: CalibrationParams) -> dict[str, np.ndarray] | None:
+    """The views' corner inverse depths when the parallax can be fitted from them, else ``None``."""
+    if not params.parallax or any(v is None for v in inverse_depth.values()):
+        return None
+    depths = {name: v for name, v in inverse_depth.items() if v is not None}
+    board_m = [1.0 / float(np.median(v)) for v in depths.values()]
+    return depths if max(board_m) - min(board_m) >= params.min_depth_span_m else None
 
 
 def calibration_id_for(path: str) -> str:

@@ -16,6 +16,8 @@ from uwlpd.recordings.sync import frame_period_ns, nearest
 
 PAIR_PREFIXES = (("color", "thermal"), ("left", "right"))
 """File name prefixes of a folder of pairs: ``color07.png`` + ``thermal07.tiff``, or left/right."""
+DEPTH_PREFIX = "depth"
+"""Optional third image of a pair: ``depth07.png``, uint16 mm registered to color."""
 
 _IMAGE = re.compile(r"^(?P<prefix>[A-Za-z]+)[_-]?(?P<key>\w*?)\.(png|jpe?g|tiff?|bmp)$", re.IGNORECASE)
 
@@ -28,11 +30,13 @@ class BoardFrame:
         name: frame name for reports (file key or ``frame_0042``).
         color: (H, W, 3) uint8 RGB or (H, W) uint8 gray.
         thermal: (h, w) uint16 counts or uint8 gray.
+        depth: (H, W) uint16 mm registered to color (0 = no reading), or ``None``.
     """
 
     name: str
     color: np.ndarray
     thermal: np.ndarray
+    depth: np.ndarray | None = None
 
 
 def is_pair_folder(path: str) -> bool:
@@ -40,7 +44,7 @@ def is_pair_folder(path: str) -> bool:
     return os.path.isdir(path) and bool(_pairs(path))
 
 
-def _pairs(path: str) -> list[tuple[str, str, str]]:
+def _pairs(path: str) -> list[tuple[str, str, str, str | None]]:
     files: dict[tuple[str, str], str] = {}
     for name in sorted(os.listdir(path)):
         match = _IMAGE.match(name)
@@ -49,7 +53,8 @@ def _pairs(path: str) -> list[tuple[str, str, str]]:
     for color_prefix, thermal_prefix in PAIR_PREFIXES:
         keys = sorted(k for p, k in files if p == color_prefix and (thermal_prefix, k) in files)
         if keys:
-            return [(k, files[(color_prefix, k)], files[(thermal_prefix, k)]) for k in keys]
+            return [(k, files[(color_prefix, k)], files[(thermal_prefix, k)], files.get((DEPTH_PREFIX, k)))
+                    for k in keys]
     return []
 
 
@@ -60,28 +65,40 @@ def frames_from_folder(path: str) -> Iterator[BoardFrame]:
         raise CalibrationError(
             f"{path}: no image pairs; name them color<key>.<ext> + thermal<key>.<ext> or left<key> + right<key>"
         )
-    for key, color_name, thermal_name in pairs:
+    for key, color_name, thermal_name, depth_name in pairs:
         color = cv2.imread(os.path.join(path, color_name), cv2.IMREAD_UNCHANGED)
         thermal = cv2.imread(os.path.join(path, thermal_name), cv2.IMREAD_UNCHANGED)
         if color is None or thermal is None:
             bad = color_name if color is None else thermal_name
             raise CalibrationError(f"{os.path.join(path, bad)}: not a readable image")
+        depth = None if depth_name is None else _read_depth(os.path.join(path, depth_name), color.shape[:2])
         if color.ndim == 3:
             color = cv2.cvtColor(color, cv2.COLOR_BGR2RGB)
         if thermal.ndim == 3:
             thermal = cv2.cvtColor(thermal, cv2.COLOR_BGR2GRAY)
-        yield BoardFrame(key or color_name, color, thermal)
+        yield BoardFrame(key or color_name, color, thermal, depth)
+
+
+def _read_depth(path: str, shape: tuple[int, ...]) -> np.ndarray:
+    depth = cv2.imread(path, cv2.IMREAD_UNCHANGED)
+    if depth is None or depth.dtype != np.uint16 or depth.shape != shape:
+        raise CalibrationError(f"{path}: a depth image must be a uint16 (mm) image the size of its color image")
+    return np.asarray(depth)
 
 
 def frames_from_recording(path: str, every: int = 1) -> Iterator[BoardFrame]:
-    """Color frames of a board recording with the nearest thermal frame (within half a period)."""
+    """Color frames of a board recording with the nearest thermal and depth frames (within half a
+    period; depth ``None`` where none is that near)."""
     rec = open_recording(path)
-    color, thermal = rec.color, rec.thermal
+    color, thermal, depth = rec.color, rec.thermal, rec.depth
     index, residual = nearest(color.stamps_ns, thermal.stamps_ns)
+    depth_index, depth_residual = nearest(color.stamps_ns, depth.stamps_ns)
     tolerance = frame_period_ns(color.stamps_ns) // 2
     for i in range(0, len(color), max(1, every)):
         if residual[i] <= tolerance:
-            yield BoardFrame(f"frame_{i:04d}", color.frames[i], thermal.frames[index[i]])
+            near = depth_residual[i] <= tolerance
+            yield BoardFrame(f"frame_{i:04d}", color.frames[i], thermal.frames[index[i]],
+                             depth.frames[depth_index[i]] if near else None)
 
 
 def board_frames(path: str, every: int = 1) -> Iterator[BoardFrame]:

@@ -42,6 +42,13 @@ def calibrate(source: str, output: str, board: str, max_rmse: float, min_frames:
     write_overlay(source, result, image, every=every)
     click.echo(f"board found in {len(result.frames_with_board)} frames, used {len(result.fit.used)} "
                f"(rejected {len(result.fit.rejected)}); RMSE {result.meta.rmse_px:.3f} px")
+    meta = result.meta
+    if meta.parallax_px_m is not None and meta.reference_depth_m is not None:
+        sx, sy = meta.parallax_px_m
+        click.echo(f"parallax ({sx:.2f}, {sy:.2f}) px m, affine exact at {meta.reference_depth_m:.3f} m: "
+                   "ingest registers each pixel at its own depth")
+    else:
+        click.echo("no parallax: the boards lack depth or stand at one depth; the affine holds at that depth only")
     click.echo("wrote " + ", ".join([*written, image]))
 
 

@@ -8,6 +8,8 @@ be in any unit (thermal counts or deg C) as long as ``lo`` and ``hi`` are in the
 
 from __future__ import annotations
 
+from typing import Any
+
 import cv2
 import numpy as np
 
@@ -57,8 +59,19 @@ def threshold(normalized: np.ndarray, level: float = 0.6) -> np.ndarray:
 
 def liquid_mask(frames: np.ndarray, lo: np.ndarray, hi: np.ndarray, level: float = 0.6) -> np.ndarray:
     """``threshold(normalize(frames, lo, hi), level)`` without the float copy: bool (T, H, W)."""
-    cut = lo + level * np.maximum(hi - lo, 1e-6)
+    return above_cut(frames, cut_values(lo, hi, level, frames.dtype))
+
+
+def cut_values(lo: np.ndarray, hi: np.ndarray, level: float, dtype: np.dtype[Any]) -> np.ndarray:
+    """(T,) per-frame value a liquid pixel exceeds: ``lo + level * (hi - lo)``, rounded down for
+    integer frames (a uint16 pixel exceeds a fractional cut exactly when it exceeds its floor)."""
+    cut = np.asarray(lo + level * np.maximum(hi - lo, 1e-6), np.float64)
+    return np.floor(cut) if np.dtype(dtype).kind in "ui" else cut
+
+
+def above_cut(frames: np.ndarray, cut: np.ndarray) -> np.ndarray:
+    """bool (T, H, W): pixels of each frame above its cut."""
     out = np.empty(frames.shape, bool)
     for t, frame in enumerate(frames):
-        np.greater(frame, frame.dtype.type(np.floor(cut[t])) if frame.dtype.kind in "ui" else cut[t], out=out[t])
+        np.greater(frame, frame.dtype.type(cut[t]) if frame.dtype.kind in "ui" else cut[t], out=out[t])
     return out

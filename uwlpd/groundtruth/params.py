@@ -20,6 +20,10 @@ class GroundTruthParams(BaseModel):
         "leaves the lip at >= 55 C; skin (<= 37 C), a lid warmed by the previous trial and water that "
         "soaked into the towel and cooled (<= 48 C) stay below it.",
     )
+    use_parallax: bool = Field(
+        True, description="Register candidate liquid pixels at their own depth where the calibration measured "
+        "the parallax of the cameras' baseline."
+    )
     use_onset: bool = Field(True, description="Frames before onset reuse the onset frame's min/max.")
     use_table: bool = Field(True, description="Drop liquid on the table plane (a spill soaked into the towel).")
     use_depth_filter: bool = Field(True, description="Drop liquid nearer than near_m where a trial asks for it.")

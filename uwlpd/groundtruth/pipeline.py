@@ -5,9 +5,11 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 
-from uwlpd.calib.register import register, valid_mask
+from uwlpd.calib.fit import ThermalMap
+from uwlpd.calib.register import BoxRegistration, parallax_reach_px, register, valid_mask
 from uwlpd.errors import GroundTruthError
 from uwlpd.groundtruth import normalize as norm
 from uwlpd.groundtruth.depth_filter import depth_filter
@@ -26,6 +28,8 @@ class GroundTruthInputs:
         depth_mm: (T, H, W) uint16, registered to color.
         thermal: (T, h, w) uint16 thermal counts in the thermal camera's pixels.
         affine: 2x3 thermal -> color. camera: color intrinsics.
+        parallax: (2,) the calibration's parallax vector (px m) with its ``reference_depth_m``,
+            or ``None`` (registration by the affine alone).
         scale_factor, add_offset: radiometry, deg C = counts * scale_factor + add_offset.
         moving_target: find the target per frame (high motion) instead of once.
         onset_frame: onset given by the recording, overriding detection.
@@ -41,6 +45,13 @@ class GroundTruthInputs:
     moving_target: bool = False
     onset_frame: int | None = None
     near_m: float | None = None
+    parallax: np.ndarray | None = None
+    reference_depth_m: float | None = None
+
+    @property
+    def thermal_map(self) -> ThermalMap:
+        """The calibration's thermal -> color map."""
+        return ThermalMap(np.asarray(self.affine, np.float64), self.parallax, self.reference_depth_m)
 
 
 @dataclass
@@ -50,7 +61,8 @@ class GroundTruthResult:
     Attributes:
         liquid: (T, H, W) uint8 0/1. valid: (H, W) uint8 0/1.
         onset: first liquid frame or ``None``. plane: the table fit (``None`` if skipped).
-        steps: per-step masks (T, H, W) bool when asked for: ``threshold``, ``table``, ``depth``.
+        steps: per-step masks (T, H, W) bool when asked for: ``threshold``, ``parallax`` (where the
+            calibration has it), ``table``, ``depth``.
         timings_s: seconds per step.
     """
 
@@ -85,7 +97,7 @@ def ground_truth(inputs: GroundTruthInputs, params: GroundTruthParams | None = N
         raise GroundTruthError(f"{where}: the calibration maps no thermal pixel into the color image")
     registered = register(inputs.thermal, inputs.affine, size)
     lap("register")
-    liquid, onset = _threshold_step(registered, valid, inputs, params)
+    liquid, onset, cut = _threshold_step(registered, valid, inputs, params)
     lap("normalize+threshold")
     steps: dict[str, np.ndarray] = {}
     def keep(name: str) -> None:
@@ -93,6 +105,10 @@ def ground_truth(inputs: GroundTruthInputs, params: GroundTruthParams | None = N
             steps[name] = liquid.copy()
 
     keep("threshold")
+    if params.use_parallax and inputs.parallax is not None:
+        _parallax_step(liquid, valid, cut, inputs)
+        keep("parallax")
+        lap("parallax")
     plane = None
     if params.use_table and liquid.any():
         plane = _table_step(liquid, inputs, params, where)
@@ -106,19 +122,41 @@ def ground_truth(inputs: GroundTruthInputs, params: GroundTruthParams | None = N
 
 
 def _threshold_step(registered: np.ndarray, valid: np.ndarray, inputs: GroundTruthInputs,
-                    params: GroundTruthParams) -> tuple[np.ndarray, int | None]:
+                    params: GroundTruthParams) -> tuple[np.ndarray, int | None, np.ndarray]:
+    """Liquid candidates, the onset and each frame's cut (the value a liquid pixel exceeds)."""
     mins, maxs = norm.frame_ranges(registered, valid)
     maxs_c = maxs * inputs.scale_factor + inputs.add_offset
     onset = inputs.onset_frame if inputs.onset_frame is not None else norm.detect_onset(maxs_c, params.onset_c)
     if params.use_onset:
         if onset is None:
-            return np.zeros(registered.shape, bool), None
+            return np.zeros(registered.shape, bool), None, np.full(len(registered), np.inf)
         lo, hi = norm.onset_ranges(mins, maxs, onset)
     else:
         lo, hi = mins, maxs
-    liquid = norm.liquid_mask(registered, lo, hi, params.threshold)
+    cut = norm.cut_values(lo, hi, params.threshold, registered.dtype)
+    liquid = norm.above_cut(registered, cut)
     liquid &= valid[None]
-    return liquid, onset
+    return liquid, onset, cut
+
+
+def _parallax_step(liquid: np.ndarray, valid: np.ndarray, cut: np.ndarray, inputs: GroundTruthInputs) -> None:
+    """Threshold again, in place, around each frame's candidates with the thermal frame registered
+    at every pixel's own depth: the same cut, the parallax undone. Points the thermal camera
+    cannot see are not liquid; points it sees past the falling stream keep their affine label."""
+    thermal_map = inputs.thermal_map
+    h, w = liquid.shape[1:]
+    for t in np.flatnonzero(liquid.reshape(len(liquid), -1).any(axis=1)):
+        depth = np.asarray(inputs.depth_mm[t])
+        x, y, bw, bh = cv2.boundingRect(liquid[t].view(np.uint8))
+        pad = parallax_reach_px(depth, thermal_map) + 1
+        x0, y0, x1, y1 = max(x - pad, 0), max(y - pad, 0), min(x + bw + pad, w), min(y + bh + pad, h)
+        found = BoxRegistration(np.asarray(inputs.thermal[t]), depth, thermal_map, (x0, y0, x1, y1))
+        before = liquid[t, y0:y1, x0:x1]
+        after = norm.above_cut(found.values[None], cut[t:t + 1])[0] & valid[y0:y1, x0:x1]
+        hidden = found.hidden(after)
+        after &= ~hidden
+        uncertain = found.behind_unread((before ^ after) & ~hidden)
+        liquid[t, y0:y1, x0:x1] = np.where(uncertain, before, after)
 
 
 def _table_step(liquid: np.ndarray, inputs: GroundTruthInputs, params: GroundTruthParams, where: str) -> PlaneFit:

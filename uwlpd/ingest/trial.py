@@ -6,6 +6,7 @@ import datetime as dt
 import hashlib
 import os
 import time
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -20,7 +21,7 @@ from uwlpd.recordings import Recording, open_recording
 from uwlpd.recordings.sync import Frames, reindexed, synchronise
 from uwlpd.store.layout import THERMAL_ADD_OFFSET, THERMAL_SCALE_FACTOR
 
-GROUND_TRUTH_STEPS = ("register", "normalize", "threshold", "table", "depth_filter")
+GROUND_TRUTH_STEPS = ("register", "normalize", "threshold", "parallax", "table", "depth_filter")
 
 
 @dataclass
@@ -85,9 +86,16 @@ def convert_recording(
         RecordingError (and subclasses), MetadataError, GroundTruthError.
     """
     params = params or GroundTruthParams()
+    with ThreadPoolExecutor(1, thread_name_prefix="uwlpd-digest") as pool:
+        digests = pool.submit(digest_inputs, path)  # hashed while the recording is decoded and labelled
+        return _convert(path, calibration, params, vocabulary, topics or {}, digests)
+
+
+def _convert(path: str, calibration: CalibrationMeta, params: GroundTruthParams,
+             vocabulary: dict[str, list[str | int]] | None, topics: dict[str, str | None],
+             digests: Future[list[InputDigest]]) -> ConvertedTrial:
     timings: dict[str, float] = {}
     start = time.perf_counter()
-    topics = topics or {}
     recording = open_recording(path, color_topic=topics.get("color"), depth_topic=topics.get("depth"),
                                thermal_topic=topics.get("thermal"))
     meta = trial_meta_of(recording, vocabulary)
@@ -103,8 +111,8 @@ def convert_recording(
     quality = sync.quality.model_copy(update={"valid_fraction": float(gt.valid.mean()), "onset_frame": gt.onset})
     provenance = Provenance(
         uwlpd_version=__version__, created=dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
-        inputs=digest_inputs(path), calibration_id=calibration.calibration_id,
-        groundtruth=params.model_dump(mode="json"), steps=_steps(params),
+        inputs=digests.result(), calibration_id=calibration.calibration_id,
+        groundtruth=params.model_dump(mode="json"), steps=_steps(params, calibration),
     )
     meta = meta.model_copy(update={"calibration_id": calibration.calibration_id, "provenance": provenance,
                                    "quality": quality})
@@ -136,9 +144,13 @@ def _inputs(
         depth_mm=depth, thermal=counts, affine=np.asarray(calibration.affine), camera=camera,
         scale_factor=THERMAL_SCALE_FACTOR, add_offset=THERMAL_ADD_OFFSET,
         moving_target=meta.variables.motion == "high", onset_frame=meta.onset_frame, near_m=meta.near_m,
+        parallax=None if calibration.parallax_px_m is None else np.asarray(calibration.parallax_px_m),
+        reference_depth_m=calibration.reference_depth_m,
     )
 
 
-def _steps(params: GroundTruthParams) -> list[str]:
-    on = {"table": params.use_table, "depth_filter": params.use_depth_filter}
+def _steps(params: GroundTruthParams, calibration: CalibrationMeta) -> list[str]:
+    """The steps applied: registration at depth only with a calibration that measured the parallax."""
+    on = {"parallax": params.use_parallax and calibration.parallax_px_m is not None,
+          "table": params.use_table, "depth_filter": params.use_depth_filter}
     return [s for s in GROUND_TRUTH_STEPS if on.get(s, True)]

@@ -1,5 +1,8 @@
 """Synthetic calibration recordings: a checkerboard held at several poses around the working depth.
 
+The poses step from ``depth_span_m`` nearer than the working depth to the working depth, so the
+recording measures the parallax of the cameras' baseline as well as their affine.
+
 The board (default 9x6 inner corners) is seen by both cameras. In thermal the contrast is
 inverted, as with the paper's lamp-heated board (dark squares absorb more light and read warmer),
 and the image is blurred and noisy like an LWIR frame. Between poses the board is out of view for
@@ -46,7 +49,9 @@ class CalibrationParams(BaseModel):
     poses: int = Field(10, ge=1, description="Board poses.")
     frames_per_pose: int = Field(5, ge=1, description="Frames the board is held still at each pose.")
     gap_frames: int = Field(2, ge=0, description="Frames with the board out of view before each pose.")
-    depth_jitter_m: float = Field(0.008, ge=0, description="Board depth spread around the working depth, m.")
+    depth_span_m: float = Field(
+        0.15, ge=0, description="The poses step from this much nearer than the working depth to it, m."
+    )
     tilt_deg: float = Field(6.0, ge=0, description="Largest board tilt out of the image plane, degrees.")
     scale: float = Field(1.0, gt=0.05, le=2.0, description="Image size factor.")
     seed: int = Field(0, ge=0)
@@ -89,7 +94,8 @@ def board_poses(params: CalibrationParams, rig: Rig, depth_m: float) -> list[tup
     for _ in range(200 * params.poses):
         if len(poses) == params.poses:
             break
-        z = depth_m + rng.uniform(-1, 1) * params.depth_jitter_m
+        level = len(poses) / max(params.poses - 1, 1) - 1.0 if params.poses > 1 else 0.0
+        z = depth_m + (level + 0.05 * rng.uniform(-1, 1)) * params.depth_span_m
         xy = rng.uniform(-1, 1, size=2) * np.array([0.13, 0.09]) * z / 0.68
         tilt_x, tilt_y = (float(a) for a in rng.uniform(-1, 1, size=2) * params.tilt_deg)
         rot_c = _rot(tilt_x, tilt_y, float(rng.uniform(-10, 10)))

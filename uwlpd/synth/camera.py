@@ -157,6 +157,12 @@ class Rig:
         """(3,) thermal camera centre in the color camera frame, metres."""
         return self.color.to_camera(self.thermal.position_m)
 
+    @property
+    def parallax_px_m(self) -> F64:
+        """(2,) parallax vector ``s``, color px m: the affine at depth ``Z`` is the affine at
+        infinity plus ``s / Z`` in its last column."""
+        return np.asarray((self.color.K @ self.baseline_m)[:2], dtype=np.float64)
+
     def affine_at_depth(self, depth_m: float) -> F64:
         """The exact thermal→color map for points at color-frame depth ``depth_m``.
 
@@ -170,7 +176,7 @@ class Rig:
         rel = self.color.rotation.T @ self.thermal.rotation
         m = self.color.K @ rel @ np.linalg.inv(self.thermal.K)
         m = m / m[2, 2]
-        shift = (self.color.K @ self.baseline_m)[:2] / depth_m
+        shift = self.parallax_px_m / depth_m
         out: F64 = np.array(m[:2], dtype=np.float64)
         out[:, 2] += shift
         return out
@@ -181,7 +187,7 @@ def rig_truth(rig: Rig, depth_m: float) -> dict[str, Any]:
     return {
         "color_K": rig.color.K, "thermal_K": rig.thermal.K, "color_pose": rig.color.pose,
         "thermal_pose": rig.thermal.pose, "affine_thermal_to_color": rig.affine_at_depth(depth_m),
-        "affine_depth_m": depth_m,
+        "affine_depth_m": depth_m, "parallax_px_m": rig.parallax_px_m,
     }
 
 

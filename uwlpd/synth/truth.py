@@ -13,6 +13,8 @@ liquid_all                 (T, H, W) uint8     1 where any liquid lies on the ra
 affine_thermal_to_color    (2, 3) float64      exact ``T @ [x_t, y_t, 1] = [x_c, y_c]`` at
                                                ``affine_depth_m``
 affine_depth_m             () float64          color-frame depth where the affine is exact, m
+parallax_px_m              (2,) float64        parallax ``s``: at depth ``Z`` the affine's last
+                                               column gains ``s * (1/Z - 1/affine_depth_m)``
 table_plane                (4,) float64        ``n·X + d = 0`` in the color camera frame, metres
 color_pose, thermal_pose   (4, 4) float64      camera-to-world transforms (world: z up, metres)
 color_K, thermal_K         (3, 3) float64      intrinsic matrices
@@ -54,6 +56,7 @@ class Truth:
     affine_thermal_to_color: NDArray[np.float64]
     affine_depth_m: float
     color_stamp_ns: NDArray[np.int64]
+    parallax_px_m: NDArray[np.float64] | None = None
     table_plane: NDArray[np.float64] | None = None
     onset_frame: int = -1
     liquid: NDArray[np.uint8] | None = None
@@ -79,8 +82,9 @@ def save_truth(path: Path, truth: Truth) -> None:
         "color_stamp_ns": truth.color_stamp_ns,
         "onset_frame": np.int64(truth.onset_frame),
     }
-    if truth.table_plane is not None:
-        arrays["table_plane"] = truth.table_plane
+    for name in ("table_plane", "parallax_px_m"):
+        if getattr(truth, name) is not None:
+            arrays[name] = getattr(truth, name)
     for name in _MASKS:
         mask = getattr(truth, name)
         if mask is not None:
