@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 from click.testing import CliRunner
@@ -124,6 +125,22 @@ def test_fit_parallax_exact() -> None:
     assert fit_frames(frames).rmse_px > 0.5
 
 
+def test_folder_of_pairs_with_depth_images(board_recording: Path, tmp_path: Path) -> None:
+    """color<key> + thermal<key> + depth<key>.png: the parallax is fitted as from the recording."""
+    frames = [f for f in board_frames(str(board_recording)) if f.depth is not None]
+    for i, frame in enumerate(frames):
+        cv2.imwrite(str(tmp_path / f"color{i:02d}.png"), cv2.cvtColor(frame.color, cv2.COLOR_RGB2BGR))
+        cv2.imwrite(str(tmp_path / f"thermal{i:02d}.png"), frame.thermal)
+        cv2.imwrite(str(tmp_path / f"depth{i:02d}.png"), frame.depth)
+    from_folder = calibrate_path(str(tmp_path)).meta
+    from_recording = calibrate_path(str(board_recording)).meta
+    assert from_folder.parallax_px_m is not None and from_recording.parallax_px_m is not None
+    np.testing.assert_allclose(from_folder.parallax_px_m, from_recording.parallax_px_m, atol=1e-6)
+    cv2.imwrite(str(tmp_path / "depth00.png"), np.zeros((4, 4), np.uint16))
+    with pytest.raises(CalibrationError, match=r"depth00\.png: a depth image must be a uint16"):
+        calibrate_path(str(tmp_path))
+
+
 def test_boards_at_one_depth_fit_no_parallax(board_recording: Path) -> None:
     frames = list(board_frames(str(board_recording)))
     flat = [BoardFrame(f.name, f.color, f.thermal, None) for f in frames]  # no depth
@@ -187,5 +204,6 @@ def test_cli_calibrate(board_recording: Path, tmp_path: Path) -> None:
     result = CliRunner().invoke(cli, ["calibrate", str(board_recording), "-o", str(out)])
     assert result.exit_code == 0, result.output
     assert "RMSE" in result.stdout and (tmp_path / "calib.overlay.png").stat().st_size > 1000
+    assert "parallax (" in result.stdout and "px m" in result.stdout
     bad = CliRunner().invoke(cli, ["calibrate", str(board_recording), "-o", str(out), "--board", "7x7"])
     assert bad.exit_code == 1 and "7x7 board was found in both cameras in 0" in bad.stderr
