@@ -8,8 +8,10 @@ import cv2
 import numpy as np
 import pytest
 
+from uwlpd.calib.register import register, valid_mask
 from uwlpd.errors import GroundTruthError
 from uwlpd.groundtruth import GroundTruthParams
+from uwlpd.groundtruth.candidates import liquid_candidates
 from uwlpd.groundtruth.depth_filter import depth_filter, near_mask
 from uwlpd.groundtruth.normalize import (
     detect_onset,
@@ -63,6 +65,27 @@ def test_ranges_ignore_invalid_pixels() -> None:
     temps = np.array([[[0.0, 25.0, 35.0]]], np.float32)
     mins, maxs = frame_ranges(temps, np.array([[False, True, True]]))
     assert (mins[0], maxs[0]) == (25.0, 35.0)
+
+
+@pytest.mark.parametrize("use_onset", [True, False])
+@pytest.mark.parametrize("onset_frame", [None, 3, 7])
+def test_one_pass_equals_the_pure_steps(use_onset: bool, onset_frame: int | None) -> None:
+    """Register, normalize and threshold in one pass: the same as composing the pure steps."""
+    rng = np.random.default_rng(1)
+    thermal = rng.normal(29_815, 150, (10, 24, 32)).astype(np.uint16)  # ~25 C counts
+    thermal[5:, 8:12, 10:16] = 32_915  # 56 C water from frame 5 on
+    thermal[:, 20:, :6] = 30_815  # a 35 C hand
+    affine = np.array([[1.02, 0.01, 1.5], [-0.01, 0.98, -1.0]])
+    valid = valid_mask(affine, (32, 24), (30, 22))
+    params = GroundTruthParams(use_onset=use_onset)
+    found = liquid_candidates(thermal, affine, valid, params, to_celsius=(0.01, -273.15), onset_frame=onset_frame)
+    registered = register(thermal, affine, (30, 22))
+    mins, maxs = frame_ranges(registered, valid)
+    onset = onset_frame if onset_frame is not None else detect_onset(maxs * 0.01 - 273.15, 50.0)
+    assert found.onset == onset and (onset_frame is not None or onset == 5)
+    lo, hi = onset_ranges(mins, maxs, onset) if use_onset else (mins, maxs)
+    np.testing.assert_array_equal(found.liquid, liquid_mask(registered, lo, hi, 0.6) & valid)
+    assert (found.liquid[7:].reshape(3, -1).sum(axis=1) >= 12).all()  # the 4x6 px of water, once it is there
 
 
 def test_depth_filter() -> None:

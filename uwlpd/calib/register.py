@@ -37,15 +37,20 @@ def register(frames: np.ndarray | Reindexed, affine: np.ndarray, color_size: tup
         the thermal view the nearest edge value is repeated (see :func:`valid_mask` for which
         pixels are seen).
     """
-    matrix = np.asarray(affine, np.float64)
     single = frames.ndim == 2
     stack = frames[None] if single else frames
     dtype = np.uint16 if stack.dtype == np.uint16 else np.float32
     out = np.empty((len(stack), color_size[1], color_size[0]), dtype)
     for i, frame in enumerate(stack):
-        cv2.warpAffine(frame.astype(dtype, copy=False), matrix, color_size, dst=out[i],
-                       flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        register_into(frame, affine, out[i])
     return out[0] if single else out
+
+
+def register_into(frame: np.ndarray, affine: np.ndarray, out: np.ndarray) -> None:
+    """Warp one thermal frame into ``out`` ((H, W) uint16 or float32, the color image's size)."""
+    height, width = out.shape
+    cv2.warpAffine(np.asarray(frame).astype(out.dtype, copy=False), np.asarray(affine, np.float64), (width, height),
+                   dst=out, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
 
 
 OCCLUSION_M = 0.02

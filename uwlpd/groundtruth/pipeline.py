@@ -5,14 +5,14 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 
-import cv2
 import numpy as np
 
 from uwlpd.calib.fit import ThermalMap
-from uwlpd.calib.register import BoxRegistration, parallax_reach_px, register, valid_mask
+from uwlpd.calib.register import valid_mask
 from uwlpd.errors import GroundTruthError
-from uwlpd.groundtruth import normalize as norm
+from uwlpd.groundtruth.candidates import liquid_candidates
 from uwlpd.groundtruth.depth_filter import depth_filter
+from uwlpd.groundtruth.parallax import register_at_depth
 from uwlpd.groundtruth.params import GroundTruthParams
 from uwlpd.groundtruth.table import PlaneFit, drop_table, find_target, fit_table_plane, median_depth
 from uwlpd.meta.trial import CameraModel
@@ -95,10 +95,10 @@ def ground_truth(inputs: GroundTruthInputs, params: GroundTruthParams | None = N
     valid = valid_mask(inputs.affine, (inputs.thermal.shape[2], inputs.thermal.shape[1]), size)
     if not valid.any():
         raise GroundTruthError(f"{where}: the calibration maps no thermal pixel into the color image")
-    registered = register(inputs.thermal, inputs.affine, size)
-    lap("register")
-    liquid, onset, cut = _threshold_step(registered, valid, inputs, params)
-    lap("normalize+threshold")
+    found = liquid_candidates(inputs.thermal, inputs.affine, valid, params,
+                              to_celsius=(inputs.scale_factor, inputs.add_offset), onset_frame=inputs.onset_frame)
+    liquid, onset = found.liquid, found.onset
+    lap("register+normalize+threshold")
     steps: dict[str, np.ndarray] = {}
     def keep(name: str) -> None:
         if keep_steps:
@@ -106,7 +106,7 @@ def ground_truth(inputs: GroundTruthInputs, params: GroundTruthParams | None = N
 
     keep("threshold")
     if params.use_parallax and inputs.parallax is not None:
-        _parallax_step(liquid, valid, cut, inputs)
+        register_at_depth(liquid, valid, found.cut, inputs.thermal, inputs.depth_mm, inputs.thermal_map)
         keep("parallax")
         lap("parallax")
     plane = None
@@ -119,44 +119,6 @@ def ground_truth(inputs: GroundTruthInputs, params: GroundTruthParams | None = N
         keep("depth")
     lap("depth_filter")
     return GroundTruthResult(liquid.view(np.uint8), valid.astype(np.uint8), onset, plane, steps, lap.times)
-
-
-def _threshold_step(registered: np.ndarray, valid: np.ndarray, inputs: GroundTruthInputs,
-                    params: GroundTruthParams) -> tuple[np.ndarray, int | None, np.ndarray]:
-    """Liquid candidates, the onset and each frame's cut (the value a liquid pixel exceeds)."""
-    mins, maxs = norm.frame_ranges(registered, valid)
-    maxs_c = maxs * inputs.scale_factor + inputs.add_offset
-    onset = inputs.onset_frame if inputs.onset_frame is not None else norm.detect_onset(maxs_c, params.onset_c)
-    if params.use_onset:
-        if onset is None:
-            return np.zeros(registered.shape, bool), None, np.full(len(registered), np.inf)
-        lo, hi = norm.onset_ranges(mins, maxs, onset)
-    else:
-        lo, hi = mins, maxs
-    cut = norm.cut_values(lo, hi, params.threshold, registered.dtype)
-    liquid = norm.above_cut(registered, cut)
-    liquid &= valid[None]
-    return liquid, onset, cut
-
-
-def _parallax_step(liquid: np.ndarray, valid: np.ndarray, cut: np.ndarray, inputs: GroundTruthInputs) -> None:
-    """Threshold again, in place, around each frame's candidates with the thermal frame registered
-    at every pixel's own depth: the same cut, the parallax undone. Points the thermal camera
-    cannot see are not liquid; points it sees past the falling stream keep their affine label."""
-    thermal_map = inputs.thermal_map
-    h, w = liquid.shape[1:]
-    for t in np.flatnonzero(liquid.reshape(len(liquid), -1).any(axis=1)):
-        depth = np.asarray(inputs.depth_mm[t])
-        x, y, bw, bh = cv2.boundingRect(liquid[t].view(np.uint8))
-        pad = parallax_reach_px(depth, thermal_map) + 1
-        x0, y0, x1, y1 = max(x - pad, 0), max(y - pad, 0), min(x + bw + pad, w), min(y + bh + pad, h)
-        found = BoxRegistration(np.asarray(inputs.thermal[t]), depth, thermal_map, (x0, y0, x1, y1))
-        before = liquid[t, y0:y1, x0:x1]
-        after = norm.above_cut(found.values[None], cut[t:t + 1])[0] & valid[y0:y1, x0:x1]
-        hidden = found.hidden(after)
-        after &= ~hidden
-        uncertain = found.behind_unread((before ^ after) & ~hidden)
-        liquid[t, y0:y1, x0:x1] = np.where(uncertain, before, after)
 
 
 def _table_step(liquid: np.ndarray, inputs: GroundTruthInputs, params: GroundTruthParams, where: str) -> PlaneFit:

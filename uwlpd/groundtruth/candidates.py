@@ -1,0 +1,74 @@
+"""Steps 1-3 in one pass over the frames: register, normalize (with onset) and threshold.
+
+Each frame is warped into one reused buffer, its range taken and, once the onset is known,
+thresholded there; frames before the onset are warped again at the end with the onset frame's
+range. The same as ``liquid_mask(register(...), onset_ranges(...))`` of the pure steps, without
+holding the registered stack (276 MB for a full-size 15 s trial).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from uwlpd.calib.register import register_into
+from uwlpd.groundtruth import normalize as norm
+from uwlpd.groundtruth.params import GroundTruthParams
+from uwlpd.recordings.sync import Frames
+
+
+@dataclass
+class Candidates:
+    """Liquid candidates of a trial.
+
+    Attributes:
+        liquid: (T, H, W) bool, registered thermal above each frame's cut, valid pixels only.
+        onset: the onset frame, ``None`` without one.
+        cut: (T,) float64, the value a liquid pixel of each frame exceeds (``inf``: none can).
+    """
+
+    liquid: np.ndarray
+    onset: int | None
+    cut: np.ndarray
+
+
+def liquid_candidates(thermal: Frames, affine: np.ndarray, valid: np.ndarray, params: GroundTruthParams, *,
+                      to_celsius: tuple[float, float], onset_frame: int | None = None) -> Candidates:
+    """Register, normalize and threshold every frame (steps 1-3 of docs/pipeline.md).
+
+    Args:
+        thermal: (T, h, w) thermal values. affine: 2x3 thermal -> color. valid: (H, W) bool.
+        to_celsius: ``(scale_factor, add_offset)`` of the values, for the onset temperature.
+        onset_frame: the onset given by the recording, overriding detection.
+    """
+    n, (h, w) = len(thermal), valid.shape
+    dtype = np.uint16 if thermal.dtype == np.uint16 else np.float32
+    buffer = np.empty((h, w), dtype)
+    mask = valid.astype(np.uint8)
+    liquid = np.zeros((n, h, w), bool)
+    mins, maxs, cut = np.empty(n), np.empty(n), np.full(n, np.inf)
+    onset = onset_frame
+    scale, offset = to_celsius
+
+    def threshold(t: int, lo: float, hi: float) -> None:
+        cut[t] = norm.cut_values(np.array([lo]), np.array([hi]), params.threshold, np.dtype(dtype))[0]
+        np.greater(buffer, buffer.dtype.type(cut[t]) if dtype == np.uint16 else cut[t], out=liquid[t])
+        liquid[t] &= valid
+
+    waiting = []
+    for t in range(n):
+        register_into(thermal[t], affine, buffer)
+        mins[t], maxs[t], _, _ = cv2.minMaxLoc(buffer, mask)
+        if onset is None and maxs[t] * scale + offset > params.onset_c:
+            onset = t
+        if params.use_onset and (onset is None or t < onset):
+            waiting.append(t)
+        else:
+            threshold(t, mins[t], maxs[t])
+    if params.use_onset and onset is not None and onset < n:
+        for t in waiting:  # before the onset: the onset frame's range
+            register_into(thermal[t], affine, buffer)
+            threshold(t, mins[onset], maxs[onset])
+    return Candidates(liquid, onset, cut)
