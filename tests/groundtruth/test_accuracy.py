@@ -89,15 +89,16 @@ def pooled_iou(pred: np.ndarray, true: np.ndarray) -> float:
 
 
 def test_accuracy_against_the_truth(scenes: dict[str, Path], calibration: CalibrationResult) -> None:
-    """A cup into a bowl and a mug into a mug (a small pool, a quarter of its liquid in the stream)."""
-    ious = []
-    for scene in ("plain", "mug"):
+    """Every scene with liquid, each phenomenon with its step: cups into a bowl or a pan, and a
+    mug into a mug (a small pool, a quarter of its liquid in the stream)."""
+    ious = {}
+    for scene in ("plain", "spill", "lid", "person", "moving", "mug"):
         pred, true = labels(scenes[scene], calibration)
-        ious.append(mean_iou(pred, true))
+        ious[scene] = mean_iou(pred, true)
         no_liquid = ~true.reshape(len(true), -1).any(axis=1)
         assert no_liquid.any() and float((~pred[no_liquid]).mean()) >= 0.999  # before onset: (almost) empty
-    # measured 0.93 and 0.89 at half size (docs/pipeline.md): the misses are 1 px edges
-    assert np.mean(ious) >= 0.90 and min(ious) >= 0.85
+    # measured 0.92-0.96 and 0.87 for the mug at half size (docs/pipeline.md): the misses are 1 px edges
+    assert np.mean(list(ious.values())) >= 0.90 and min(ious.values()) >= 0.85, ious
 
 
 def test_registration_at_depth_earns_its_place(scenes: dict[str, Path], calibration: CalibrationResult) -> None:
