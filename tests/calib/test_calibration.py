@@ -205,5 +205,8 @@ def test_cli_calibrate(board_recording: Path, tmp_path: Path) -> None:
     assert result.exit_code == 0, result.output
     assert "RMSE" in result.stdout and (tmp_path / "calib.overlay.png").stat().st_size > 1000
     assert "parallax (" in result.stdout and "px m" in result.stdout
+    flat = CliRunner().invoke(cli, ["calibrate", str(board_recording), "-o", str(out), "--no-parallax"])
+    assert flat.exit_code == 0 and "no parallax" in flat.stdout
+    assert json.loads(out.read_text())["parallax_px_m"] is None
     bad = CliRunner().invoke(cli, ["calibrate", str(board_recording), "-o", str(out), "--board", "7x7"])
     assert bad.exit_code == 1 and "7x7 board was found in both cameras in 0" in bad.stderr

@@ -17,11 +17,12 @@ from uwlpd.errors import IngestError
 @click.option("--max-rmse", type=float, default=2.0, show_default=True, help="Refuse a fit worse than this, px.")
 @click.option("--min-frames", type=int, default=3, show_default=True, help="Fewest views with the board.")
 @click.option("--every", type=int, default=1, show_default=True, help="Use every n-th frame of a recording.")
+@click.option("--no-parallax", is_flag=True, help="Fit the affine alone, even where the views have depth.")
 @click.option("--overlay", type=click.Path(dir_okay=False), default=None,
               help="Overlay PNG (thermal edges over color); default <stem>.overlay.png.")
 @handle_errors
 def calibrate(source: str, output: str, board: str, max_rmse: float, min_frames: int, every: int,
-              overlay: str | None) -> None:
+              no_parallax: bool, overlay: str | None) -> None:
     """Fit the thermal-to-color affine from a board recording or a folder of image pairs."""
     import os
 
@@ -34,7 +35,8 @@ def calibrate(source: str, output: str, board: str, max_rmse: float, min_frames:
         spec = BoardSpec(cols=cols, rows=rows)
     except ValueError:
         raise UserError(f"--board {board!r}: expected COLSxROWS inner corners, e.g. 9x6") from None
-    params = CalibrationParams(board=spec, max_rmse_px=max_rmse, min_frames=min_frames, every=every)
+    params = CalibrationParams(board=spec, max_rmse_px=max_rmse, min_frames=min_frames, every=every,
+                               parallax=not no_parallax)
     with tqdm(desc="calibrate", unit="frame", disable=None) as bar:
         result = calibrate_path(source, params, progress=bar.update)
     written = save_calibration(result, output)
