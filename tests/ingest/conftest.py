@@ -27,10 +27,12 @@ def write_trials(out: Path, count: int, fmt: str = "mcap", seed: int = 5) -> lis
 
 
 def truth_calibration(trial_dir: Path, path: Path) -> Path:
-    """calib.json holding the generator's true thermal->color affine of ``trial_dir``."""
+    """calib.json holding the generator's true thermal->color affine and parallax of ``trial_dir``."""
     truth = load_truth(trial_dir / "truth.npz")
     meta = CalibrationMeta(
         calibration_id="truth", affine=truth.affine_thermal_to_color.tolist(), rmse_px=0.0,
+        parallax_px_m=None if truth.parallax_px_m is None else truth.parallax_px_m.tolist(),
+        reference_depth_m=truth.affine_depth_m,
         color_size=[int(640 * SCALE), int(480 * SCALE)], thermal_size=[int(640 * SCALE), int(512 * SCALE)],
         source="generator truth",
     )

@@ -48,6 +48,7 @@ def test_ingest_writes_labelled_trials(recordings: list[Path], calibration: Path
         meta = trial.meta
         assert meta.calibration_id == "truth" and meta.quality is not None and meta.provenance is not None
         assert meta.quality.frames == len(trial) and meta.provenance.groundtruth["threshold"] == 0.6
+        assert meta.provenance.steps == ["register", "normalize", "threshold", "parallax", "table", "depth_filter"]
         assert {d.path for d in meta.provenance.inputs} >= {f"{trial_id(recordings[0])}.mcap", "trial.yaml"}
         assert trial.labels.liquid[:].any() and trial.color.shape[1:] == (120, 160, 3)
         assert trial.thermal.shape[1:] == (128, 160)
