@@ -97,11 +97,28 @@ class QuerySyntaxError(QueryError):
     """
 
     def __init__(self, message: str, *, expression: str, position: int, expected: str) -> None:
-        pointer = " " * position + "^"
-        super().__init__(f"{message} at position {position}\n  {expression}\n  {pointer}")
+        shown, offset = _excerpt(expression, position)
+        super().__init__(f"{message} at position {position}\n  {shown}\n  {' ' * offset}^")
         self.expression = expression
         self.position = position
         self.expected = expected
+
+
+def _excerpt(text: str, position: int, context: int = 60) -> tuple[str, int]:
+    """``text`` as it can be shown on one terminal line, and where ``position`` falls in it.
+
+    At most ``context`` characters either side of ``position`` (``...`` marks a cut);
+    characters that are not printable (control characters, newlines, escape sequences) are
+    shown as their Python escapes, so a message never carries them to the terminal.
+    """
+    start, end = max(position - context, 0), min(position + context, len(text))
+
+    def show(part: str) -> str:
+        return "".join(c if c.isprintable() else repr(c)[1:-1] for c in part)
+
+    before = ("..." if start > 0 else "") + show(text[start:position])
+    after = show(text[position:end]) + ("..." if end < len(text) else "")
+    return before + after, len(before)
 
 
 class UnknownFieldError(QueryError):

@@ -18,6 +18,7 @@ from hypothesis import strategies as st
 
 from uwlpd.errors import QueryError, QuerySyntaxError, UnknownFieldError
 from uwlpd.store import query as query_module
+from uwlpd.store import query_syntax
 from uwlpd.store.catalog import Catalog
 from uwlpd.store.query import (
     MAX_DEPTH,
@@ -359,6 +360,21 @@ def test_error_messages_read_well() -> None:
         assert f"at position {info.value.position}" in str(info.value)
 
 
+def test_error_shows_the_expression_safely() -> None:
+    """Control characters are shown escaped, the pointer stays under the problem, long
+    expressions are cut around it."""
+    with pytest.raises(QuerySyntaxError) as info:
+        parse('fill >= 60 and\x1b[2J\n @ x')
+    _, shown, pointer = str(info.value).split("\n")
+    assert "\x1b" not in str(info.value) and shown == "  fill >= 60 and\\x1b[2J\\n @ x"
+    assert info.value.position == 14 and shown[pointer.index("^"):].startswith("\\x1b[2J")
+    long = "a == 1 and " * 200 + "b === 2"
+    with pytest.raises(QuerySyntaxError) as info:
+        parse(long)
+    _, shown, pointer = str(info.value).split("\n")
+    assert len(shown) < 140 and shown.startswith("  ...") and shown[pointer.index("^")] == "="
+
+
 def test_hostile_input_executes_nothing(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     def forbidden(*args: object, **kwargs: object) -> None:
         raise AssertionError("the query parser must never evaluate code")
@@ -382,11 +398,12 @@ def test_hostile_input_executes_nothing(tmp_path: Path, monkeypatch: pytest.Monk
     assert not target.exists()
 
 
-def test_module_never_calls_eval_exec_or_compile() -> None:
-    tree = ast.parse(inspect.getsource(query_module))
+@pytest.mark.parametrize("module", [query_syntax, query_module])
+def test_module_never_calls_eval_exec_or_compile(module: object) -> None:
+    tree = ast.parse(inspect.getsource(module))  # type: ignore[arg-type]
     calls = [node.func for node in ast.walk(tree) if isinstance(node, ast.Call)]
     called = {func.id for func in calls if isinstance(func, ast.Name)}
-    assert not called & {"eval", "exec", "compile", "__import__", "getattr", "open"}
+    assert called and not called & {"eval", "exec", "compile", "__import__", "getattr", "open"}
 
 
 def test_nesting_limit() -> None:
