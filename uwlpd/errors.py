@@ -46,6 +46,11 @@ class LayoutError(UwlpdError, ValueError):
     """A dataset's layout is wrong: missing array, wrong dtype or shape, bad attribute."""
 
 
+class CorruptDataError(LayoutError):
+    """Stored bytes are damaged: a checksum that does not match, a truncated file, a chunk that
+    does not decode. The message names the file; re-write the trial or restore the file."""
+
+
 class TrialNotFoundError(UwlpdError, KeyError):
     """No complete trial with that id in the dataset."""
 

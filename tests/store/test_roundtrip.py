@@ -120,3 +120,21 @@ def test_convert_refuses_existing_destination(source: Path, tmp_path: Path) -> N
     with pytest.raises(DatasetExistsError):
         convert_dataset(source, target)
     assert target.read_bytes() == b"precious"
+
+
+def test_damaged_hdf5_chunk_is_a_corrupt_data_error(tmp_path: Path, info: DatasetInfo) -> None:
+    """A chunk whose deflate stream is damaged: the read names the file and the array."""
+    from uwlpd.errors import CorruptDataError
+
+    path = tmp_path / "d.h5"
+    with uwlpd.create_dataset(path, info) as w:
+        w.add_trial(*make_robot("r0"))
+    with h5py.File(path) as h5:
+        chunk = h5["trials/r0/depth"].id.get_chunk_info(0)
+    raw = bytearray(path.read_bytes())
+    middle = chunk.byte_offset + chunk.size // 2
+    raw[middle:middle + 4] = bytes(b ^ 0xFF for b in raw[middle:middle + 4])  # zlib's adler32 no longer matches
+    path.write_bytes(bytes(raw))
+    damaged = r"d\.h5: /trials/r0/depth cannot be read"
+    with uwlpd.open_dataset(path) as ds, pytest.raises(CorruptDataError, match=damaged):
+        ds.trials["r0"].depth[0]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import threading
 from pathlib import Path
 from typing import Any
@@ -12,7 +13,7 @@ import pytest
 import zarr
 from zarr.codecs import BloscCodec, ZstdCodec
 
-from uwlpd.errors import LayoutError, WriteError
+from uwlpd.errors import CorruptDataError, LayoutError, WriteError
 from uwlpd.store import layout, zarr_direct
 from uwlpd.store.dataset import open_dataset
 from uwlpd.store.examples import robot_arrays, robot_meta
@@ -195,11 +196,12 @@ def test_damaged_index_is_reported(tmp_path: Path) -> None:
     raw = bytearray(Path(path).read_bytes())
     raw[-10] ^= 0xFF
     Path(path).write_bytes(bytes(raw))
-    with pytest.raises(LayoutError, match="crc32c"):
+    with pytest.raises(CorruptDataError, match=rf"shard {re.escape(path)} is damaged: the crc32c"):
         ZarrArray(z)[5]
     Path(path).write_bytes(b"short")
-    with pytest.raises(LayoutError, match="shard index"):
+    with pytest.raises(CorruptDataError, match="shard index") as info:
         ZarrArray(z)[5]
+    assert isinstance(info.value, LayoutError)  # a damaged store is a wrong layout too
 
 
 def test_zstd_content_size() -> None:

@@ -21,7 +21,13 @@ from typing import Any
 import h5py
 import numpy as np
 
-from uwlpd.errors import DatasetExistsError, DatasetNotFoundError, NotADatasetError, ReadOnlyError
+from uwlpd.errors import (
+    CorruptDataError,
+    DatasetExistsError,
+    DatasetNotFoundError,
+    NotADatasetError,
+    ReadOnlyError,
+)
 from uwlpd.store.backend import ArrayHandle, Backend, GroupWriter, JSONDict, local_path
 from uwlpd.store.layout import COMPLETE_ATTR, PARTIAL_PREFIX, ArraySpec, Codec
 
@@ -98,7 +104,13 @@ class Hdf5Array:
         return decode_attrs(self._dataset)
 
     def __getitem__(self, key: Any) -> np.ndarray:
-        return np.asarray(self._dataset[key])
+        try:
+            return np.asarray(self._dataset[key])
+        except OSError as exc:  # a chunk whose filter fails: damaged bytes
+            raise CorruptDataError(
+                f"{self._dataset.file.filename}: {self._dataset.name} cannot be read ({exc}); the file is damaged, "
+                "restore it or re-write the trial"
+            ) from None
 
 
 class Hdf5GroupWriter(GroupWriter):

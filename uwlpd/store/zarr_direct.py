@@ -43,7 +43,7 @@ from zarr.codecs import (
 )
 from zarr.storage import LocalStore
 
-from uwlpd.errors import LayoutError
+from uwlpd.errors import CorruptDataError
 
 EMPTY = 2**64 - 1
 """Offset and length of an inner chunk that is not stored."""
@@ -339,8 +339,8 @@ def clear_index_cache() -> None:
         _index_cache.clear()
 
 
-def _corrupt(path: str, what: str) -> LayoutError:
-    return LayoutError(f"shard {path} is damaged: {what}; re-write the trial or restore the file")
+def _corrupt(path: str, what: str) -> CorruptDataError:
+    return CorruptDataError(f"shard {path} is damaged: {what}; re-write the trial or restore the file")
 
 
 def shard_index(layout: ShardLayout, fd: int, path: str) -> list[tuple[int, int] | None]:
@@ -350,7 +350,7 @@ def shard_index(layout: ShardLayout, fd: int, path: str) -> list[tuple[int, int]
     read afresh; the index's crc32c is checked whenever it is parsed.
 
     Raises:
-        LayoutError: the file is too short, the checksum does not match, or an entry points
+        CorruptDataError: the file is too short, the checksum does not match, or an entry points
             outside the file.
     """
     st = os.fstat(fd)
@@ -397,7 +397,7 @@ def read_frames(layout: ShardLayout, frames: range) -> np.ndarray:
         Array of shape ``(len(frames), *shape[1:])`` and the layout's dtype.
 
     Raises:
-        LayoutError: a shard file is damaged.
+        CorruptDataError: a shard file is damaged.
     """
     out = np.empty((len(frames), *layout.shape[1:]), dtype=layout.dtype)
     pos = 0
