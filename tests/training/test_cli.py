@@ -27,11 +27,11 @@ def test_train_lowers_the_loss_and_resumes(dataset: Path, tmp_path: Path) -> Non
     # so that a dozen steps move a fresh network (the recipe's 1e-4 needs far more).
     args = ("train", str(dataset), "-o", out, "--query", 'domain == "robot"', "--model", "fcn",
             "--inputs", "gray+flow", "--batch-size", "12", "--lr", "1e-3", "--pretrain-steps", "0", *FAST)
-    code, stdout, _ = run(*args, "--steps", "10")
+    code, stdout, _ = run(*args, "--steps", "10", "--device", "cpu")
     assert code == 0 and "steps 0 -> 10" in stdout
     losses = [r["loss"] for r in read_metrics(RunDir(out))]
     assert len(losses) == 10 and losses[-1] < 0.7 * losses[0], losses
-    code, stdout, _ = run(*args, "--steps", "11", "--resume")
+    code, stdout, _ = run(*args, "--steps", "11", "--resume")  # the device may change on resume (auto)
     assert code == 0 and "steps 10 -> 11" in stdout
 
 
@@ -58,6 +58,8 @@ def test_user_errors_are_one_line(dataset: Path, tmp_path: Path) -> None:
         ("train", str(dataset), "-o", str(tmp_path / "r"), "--split", "test", *FAST),
         ("evaluate", str(tmp_path), str(dataset), "-o", str(tmp_path / "e")),
         ("evaluate", "baseline", str(dataset), "-o", str(tmp_path / "e"), "--slack", "1,x"),
+        ("train", str(dataset), "-o", str(tmp_path / "r"), "--device", "quantum", *FAST),
+        ("train", str(dataset), "-o", str(tmp_path / "r"), "--device", "cuda:99", *FAST),
     ]
     for args in cases:
         code, _, stderr = run(*args)

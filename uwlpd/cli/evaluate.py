@@ -34,9 +34,10 @@ def parse_slacks(text: str) -> tuple[int, ...]:
 @click.option("--slack", default="0,1,2,4,8", show_default=True, help="Slacks in pixels.")
 @click.option("--size", default=None, help="Evaluation size WIDTHxHEIGHT.  [default: the run's; 400x300]")
 @click.option("--step", type=int, default=None, help="Checkpoint to evaluate.  [default: the newest]")
+@click.option("--device", default="auto", show_default=True, help="Where the network runs: auto, cpu, cuda or cuda:N.")
 @handle_errors
 def evaluate(source: str, dataset: str, output: str, query: str | None, split: str | None,
-             trials: tuple[str, ...], slack: str, size: str | None, step: int | None) -> None:
+             trials: tuple[str, ...], slack: str, size: str | None, step: int | None, device: str) -> None:
     """Evaluate SOURCE (a run directory, or `baseline`) on DATASET."""
     from uwlpd.loaders.selection import select_trials
     from uwlpd.meta.base import format_validation_error
@@ -46,7 +47,8 @@ def evaluate(source: str, dataset: str, output: str, query: str | None, split: s
     from uwlpd.training.runner import evaluate as run
 
     try:
-        params = EvalParams(slacks_px=parse_slacks(slack), size=parse_size(size) if size else None, step=step)
+        params = EvalParams(slacks_px=parse_slacks(slack), size=parse_size(size) if size else None, step=step,
+                            device=device)
     except ValidationError as exc:
         raise UserError(format_validation_error(exc, "evaluation parameters")) from None
     data = DataSelection(dataset=dataset, query=query, split=split, trials=trials or None)

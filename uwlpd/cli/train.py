@@ -12,7 +12,7 @@ from uwlpd.cli.sim import parse_size
 
 _PARAM_OPTIONS = ("model", "inputs", "fusion", "target", "steps", "pretrain_steps", "batch_size", "lr",
                   "not_liquid_weight", "crop_px", "window", "unroll", "stride", "seed", "workers", "threads",
-                  "checkpoint_every", "keep_checkpoints", "log_every", "init_from")
+                  "checkpoint_every", "keep_checkpoints", "log_every", "init_from", "device")
 
 
 def train_params(options: dict[str, Any]) -> Any:
@@ -56,6 +56,9 @@ def train_params(options: dict[str, Any]) -> Any:
 @click.option("--seed", type=int, default=None, help="[default: 0]")
 @click.option("--workers", type=int, default=None, help="DataLoader workers.  [default: 2]")
 @click.option("--threads", type=int, default=None, help="Torch CPU threads.  [default: torch's]")
+@click.option("--device", default=None,
+              help="Where to train: auto (a CUDA GPU when there is one, else the CPU), cpu, cuda or cuda:N.  "
+              "[default: auto]")
 @click.option("--checkpoint-every", type=int, default=None, help="[default: 1000]")
 @click.option("--keep", "keep_checkpoints", type=int, default=None, help="Checkpoints kept, 0 = all. [default: 3]")
 @click.option("--log-every", type=int, default=None, help="Steps per metrics line.  [default: 10]")

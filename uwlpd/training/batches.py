@@ -102,11 +102,12 @@ def _worker_init(_: int) -> None:
 
 
 def phase_loader(params: TrainParams, data: FrameDataset | SequenceDataset, phase: Phase, first: int,
-                 count: int) -> DataLoader[dict[str, Any]]:
-    """A DataLoader yielding the batches of phase steps ``first .. first + count - 1``."""
+                 count: int, *, pin_memory: bool = False) -> DataLoader[dict[str, Any]]:
+    """A DataLoader yielding the batches of phase steps ``first .. first + count - 1``
+    (in page-locked memory with ``pin_memory``, for a quick copy to a GPU)."""
     sampler = StepBatches(len(data), params.batch, params.seed, phase, first, count)
     return DataLoader(EpochSamples(data), batch_sampler=sampler, num_workers=params.workers,
-                      worker_init_fn=_worker_init if params.workers else None)
+                      worker_init_fn=_worker_init if params.workers else None, pin_memory=pin_memory)
 
 
 def model_input(batch: dict[str, Any]) -> torch.Tensor | tuple[torch.Tensor, ...]:

@@ -24,7 +24,7 @@ PAPER_BATCH = {"fcn": 32, "mf-fcn": 1, "lstm-fcn": 5}
 Phase = Literal["pretrain", "full"]
 
 RESUMABLE_CHANGES = frozenset(
-    {"steps", "checkpoint_every", "keep_checkpoints", "log_every", "workers", "threads"}
+    {"steps", "checkpoint_every", "keep_checkpoints", "log_every", "workers", "threads", "device"}
 )
 """Fields a resumed run may change; every other field must equal the stored run's."""
 
@@ -51,6 +51,8 @@ class TrainParams(BaseModel):
         seed: seeds the weights, the sample order and the crops.
         workers: DataLoader worker processes (0 = load in the training process).
         threads: torch CPU threads; None leaves torch's default.
+        device: where the network trains: ``auto`` (a CUDA GPU when there is one, else the
+            CPU), ``cpu``, ``cuda`` or ``cuda:N``; a resumed run may move.
         checkpoint_every: steps between checkpoints (one is also written at the end of each phase).
         keep_checkpoints: checkpoints kept (the newest); 0 keeps all.
         log_every: steps between lines of the metrics log.
@@ -81,6 +83,7 @@ class TrainParams(BaseModel):
     keep_checkpoints: int = Field(3, ge=0)
     log_every: int = Field(10, gt=0)
     init_from: str | None = None
+    device: str = "auto"
 
     @field_validator("inputs")
     @classmethod

@@ -39,6 +39,7 @@ from tqdm import tqdm  # noqa: E402
 
 from uwlpd.models.registry import ModelSpec, build_model  # noqa: E402
 from uwlpd.training.batches import phase_dataset, phase_loader, train_step  # noqa: E402
+from uwlpd.training.device import resolve_device, to_device  # noqa: E402
 
 CHECKPOINT_FORMAT = "uwlpd-checkpoint-1"
 
@@ -167,6 +168,7 @@ class _Session:
     model: nn.Module
     optimizer: torch.optim.Optimizer
     tracker: _Tracker
+    device: torch.device
 
     def run_phases(self, start: int, bar: Any) -> int:
         """Train from step ``start`` to the end; returns the steps done."""
@@ -176,8 +178,9 @@ class _Session:
             if done >= end:
                 continue
             samples = phase_dataset(p, self.dataset, self.trial_ids, phase)
-            for batch in phase_loader(p, samples, phase, done - begin, end - done):
-                loss, liquid = train_step(self.model, self.optimizer, p, batch)
+            pin = self.device.type == "cuda"
+            for batch in phase_loader(p, samples, phase, done - begin, end - done, pin_memory=pin):
+                loss, liquid = train_step(self.model, self.optimizer, p, to_device(batch, self.device))
                 done += 1
                 self.tracker.add(loss, liquid, int(batch["target"].shape[0]))
                 bar.update()
@@ -207,7 +210,7 @@ def train(data: DataSelection, run_dir: str | os.PathLike[str], params: TrainPar
 
     Raises:
         RunDirError: ``run_dir`` holds a run and ``resume`` is false, or the stored run differs.
-        TrainingError: no trials, or nothing fits.
+        TrainingError: no trials, nothing fits, or ``params.device`` is not on this machine.
         LoaderError: the trials cannot give samples (e.g. all shorter than a window).
     """
     p = params or TrainParams()
@@ -216,7 +219,8 @@ def train(data: DataSelection, run_dir: str | os.PathLike[str], params: TrainPar
         torch.set_num_threads(p.threads)
     trial_ids = resolve_trials(data)
     torch.manual_seed(p.seed)
-    model = build_model(p.model, p.inputs, p.fusion, **p.model_options())
+    device = resolve_device(p.device)
+    model = build_model(p.model, p.inputs, p.fusion, **p.model_options()).to(device)
     optimizer = torch.optim.Adam(model.parameters(), lr=p.lr)
     run = RunDir(run_dir)
     spec = model_spec(model)
@@ -227,7 +231,7 @@ def train(data: DataSelection, run_dir: str | os.PathLike[str], params: TrainPar
         _restore(run, start, model, optimizer)
     elif p.init_from:
         init_weights(model, p.init_from)
-    session = _Session(run, p, data.dataset, trial_ids, model, optimizer, _Tracker(p.lr))
+    session = _Session(run, p, data.dataset, trial_ids, model, optimizer, _Tracker(p.lr), device)
     with tqdm(total=p.total_steps, initial=start, desc=f"train {p.model}", unit="step",
               disable=None if progress else True) as bar:
         step = session.run_phases(start, bar)

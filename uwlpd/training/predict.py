@@ -37,6 +37,7 @@ from torch import nn  # noqa: E402
 from uwlpd.loaders.datasets import LoaderParams, read_window, to_sample  # noqa: E402
 from uwlpd.models.loss import liquid_confidence  # noqa: E402
 from uwlpd.models.registry import build_from_spec  # noqa: E402
+from uwlpd.training.device import resolve_device, to_device  # noqa: E402
 
 Chunk = tuple[np.ndarray, np.ndarray]
 """(confidence (n, H, W) float32, truth (n, H, W) uint8)."""
@@ -75,11 +76,13 @@ class ModelPredictor:
         size: evaluation (width, height); default the run's ``size``.
         chunk_frames: frames read and scored at once.
         name: shown in reports.
+        device: where the network runs (``auto``: a CUDA GPU when there is one).
     """
 
     def __init__(self, model: nn.Module, params: TrainParams, size: tuple[int, int] | None = None,
-                 chunk_frames: int = 16, name: str = "model") -> None:
-        self.model, self.params, self.name = model.eval(), params, name
+                 chunk_frames: int = 16, name: str = "model", device: str = "auto") -> None:
+        self.device = resolve_device(device)
+        self.model, self.params, self.name = model.to(self.device).eval(), params, name
         self.size = _wh(size or params.size)
         self.target: str = params.target
         self.chunk = max(1, chunk_frames)
@@ -98,8 +101,8 @@ class ModelPredictor:
             stop = min(start + self.chunk, len(trial))
             x, truth = self._inputs(trial, start, stop)
             with torch.inference_mode():
-                conf, carry = self._score(x, carry)
-            yield conf.numpy().astype(np.float32), truth.astype(np.uint8)
+                conf, carry = self._score(to_device(x, self.device), carry)
+            yield conf.cpu().numpy().astype(np.float32), truth.astype(np.uint8)
 
     def _score(self, x: Any, carry: Any) -> tuple[torch.Tensor, Any]:
         """(n, H, W) confidences of a chunk's inputs, and what the next chunk needs."""
@@ -190,7 +193,8 @@ class BaselinePredictor:
 
 
 def load_predictor(source: str | os.PathLike[str], size: tuple[int, int] | None = None,
-                   step: int | None = None, chunk_frames: int = 16) -> ModelPredictor | BaselinePredictor:
+                   step: int | None = None, chunk_frames: int = 16,
+                   device: str = "auto") -> ModelPredictor | BaselinePredictor:
     """``"baseline"``, or the network of a run directory (its newest checkpoint, or ``step``'s).
 
     Args:
@@ -198,9 +202,11 @@ def load_predictor(source: str | os.PathLike[str], size: tuple[int, int] | None 
         size: evaluation (width, height); default the run's size (400x300 for the baseline).
         step: checkpoint to load (default the newest).
         chunk_frames: frames scored at once.
+        device: where the network runs (:func:`uwlpd.training.device.resolve_device`).
 
     Raises:
         RunDirError: not a run directory, or no such checkpoint.
+        TrainingError: ``device`` is not on this machine.
     """
     if os.fspath(source) == "baseline":
         return BaselinePredictor(size or I.FULL_SIZE)
@@ -213,5 +219,5 @@ def load_predictor(source: str | os.PathLike[str], size: tuple[int, int] | None 
     except RuntimeError as exc:
         raise RunDirError(f"the checkpoint in {run.path} does not fit its model: {exc}") from None
     name = f"{info.params.model} {info.params.inputs} ({run.path.name}, step {state.get('step')})"
-    return ModelPredictor(model, info.params, size, chunk_frames, name)
+    return ModelPredictor(model, info.params, size, chunk_frames, name, device)
 

@@ -44,6 +44,8 @@ class EvalParams(BaseModel):
         size: evaluation (width, height); None = the run's size (400x300 for the baseline).
         step: checkpoint of a run to evaluate; None = the newest.
         chunk_frames: frames scored at once.
+        device: where a network runs: ``auto`` (a CUDA GPU when there is one, else the CPU),
+            ``cpu``, ``cuda`` or ``cuda:N``.
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -53,6 +55,7 @@ class EvalParams(BaseModel):
     size: tuple[int, int] | None = None
     step: int | None = Field(None, ge=0)
     chunk_frames: int = Field(16, gt=0)
+    device: str = "auto"
 
 
 @dataclass
@@ -138,9 +141,10 @@ def evaluate(source: str | os.PathLike[str], data: DataSelection, params: EvalPa
     Raises:
         RunDirError: ``source`` is neither ``baseline`` nor a run directory with a checkpoint.
         EvaluationError: no trials selected, or bad slacks.
+        TrainingError: ``params.device`` is not on this machine.
     """
     p = params or EvalParams()
-    predictor = load_predictor(source, p.size, p.step, p.chunk_frames)
+    predictor = load_predictor(source, p.size, p.step, p.chunk_frames, p.device)
     return run_predictor(predictor, data, p, progress)
 
 
