@@ -14,7 +14,7 @@ import zarr
 from zarr.codecs import BloscCodec, ZstdCodec
 
 from uwlpd.errors import CorruptDataError, LayoutError, WriteError
-from uwlpd.store import layout, zarr_direct
+from uwlpd.store import layout, zarr_chunks, zarr_direct
 from uwlpd.store.dataset import open_dataset
 from uwlpd.store.examples import robot_arrays, robot_meta
 from uwlpd.store.writer import DatasetWriter
@@ -143,9 +143,9 @@ def test_incompressible_blosc_chunks_read_without_decoding(tmp_path: Path) -> No
     spec = zarr_direct.shard_layout(z)
     assert spec is not None
     offset, nbytes = _index(spec, 0)[0] or (0, 0)
-    assert nbytes == noise[0].nbytes + zarr_direct.BLOSC_HEADER
+    assert nbytes == noise[0].nbytes + zarr_chunks.BLOSC_HEADER
     out = np.empty((1, 64, 64, 3), np.uint8)
-    assert isinstance(spec.codec, zarr_direct.BloscChunkCodec)
+    assert isinstance(spec.codec, zarr_chunks.BloscChunkCodec)
     fd = os.open(spec.shard_path(0), os.O_RDONLY)
     try:
         assert spec.codec.read_direct(fd, offset, nbytes, out)
@@ -209,9 +209,9 @@ def test_zstd_content_size() -> None:
 
     for n in (0, 1, 255, 256, 70_000, 5_000_000):
         frame = numcodecs.Zstd(level=1).encode(np.zeros(n, np.uint8))
-        assert zarr_direct.zstd_content_size(memoryview(frame)) == n
+        assert zarr_chunks.zstd_content_size(memoryview(frame)) == n
     with pytest.raises(ValueError, match="zstd"):
-        zarr_direct.zstd_content_size(memoryview(b"not a zstd frame"))
+        zarr_chunks.zstd_content_size(memoryview(b"not a zstd frame"))
 
 
 # --- writing --------------------------------------------------------------------------------
@@ -338,12 +338,12 @@ def test_incompressible_blosc_chunks_are_written_as_plain_copies(tmp_path: Path)
     assert spec is not None
     for shard in range(spec.num_shards):
         zarr_direct.write_shard(spec, shard, noise[shard * SHARD:(shard + 1) * SHARD])
-    plain = noise[0].nbytes + zarr_direct.BLOSC_HEADER
+    plain = noise[0].nbytes + zarr_chunks.BLOSC_HEADER
     sizes = [[span[1] if span else 0 for span in _index(spec, shard)] for shard in range(spec.num_shards)]
     assert sizes[0] == [plain] * SHARD
     assert sizes[1][0] < plain // 10 and sizes[1][1:] == [plain] * (SHARD - 1)
     assert sizes[2] == [plain] * (FRAMES - 2 * SHARD) + [0]
-    assert 1.1 < _lz4_ratio(noise[8]) < zarr_direct.PLAIN_BELOW_RATIO
+    assert 1.1 < _lz4_ratio(noise[8]) < zarr_chunks.PLAIN_BELOW_RATIO
     _same(zarr.open_array(str(tmp_path / "a"), mode="r")[...], noise)
     _same(ZarrArray(z)[...], noise)
 

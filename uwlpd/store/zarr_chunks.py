@@ -1,0 +1,180 @@
+"""The inner-chunk codecs of a Zarr v3 shard that :mod:`uwlpd.store.zarr_direct` reads and writes
+itself: ``bytes`` alone, ``bytes`` + ``blosc`` and ``bytes`` + ``zstd``."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from typing import Any, Protocol
+
+import numcodecs
+import numpy as np
+from zarr.codecs import BloscCodec, BytesCodec, ZstdCodec
+
+BLOSC_HEADER = 16
+BLOSC_MEMCPYED = 0x02
+"""Blosc header size and the flag of a buffer stored as a plain copy."""
+
+PLAIN_BELOW_RATIO = 1.5
+"""Blosc chunks that compress less than this are written as plain copies (see
+:meth:`BloscChunkCodec.encode`): saving under a third of the bytes is not worth decoding
+every frame (lz4 on JPEG-decoded camera color: 1.2-1.3x, 3x slower frame reads)."""
+
+
+class ChunkCodec(Protocol):
+    """Bytes <-> one inner chunk, for the codecs this module understands."""
+
+    def encode(self, chunks: Sequence[np.ndarray]) -> list[tuple[Any, ...]]:
+        """The stored bytes of each C-contiguous chunk, as buffers to write one after another."""
+
+    def decode_into(self, data: memoryview, out: np.ndarray) -> None:
+        """Decode stored ``data`` into the C-contiguous ``out``; raise ``ValueError`` on a size mismatch."""
+
+    def read_direct(self, fd: int, offset: int, nbytes: int, out: np.ndarray) -> bool:
+        """Read a chunk that is stored as its plain bytes straight from the file into ``out``.
+
+        Returns:
+            Whether it was; if not, ``out`` is undefined and the caller reads and decodes.
+        """
+
+
+class RawCodec:
+    """Inner codecs ``bytes`` only: the chunk is stored as its little-endian bytes."""
+
+    def encode(self, chunks: Sequence[np.ndarray]) -> list[tuple[Any, ...]]:
+        return [(chunk.data.cast("B"),) for chunk in chunks]
+
+    def decode_into(self, data: memoryview, out: np.ndarray) -> None:
+        if len(data) != out.nbytes:
+            raise ValueError(f"stored chunk has {len(data)} bytes, expected {out.nbytes}")
+        out.data.cast("B")[:] = data
+
+    def read_direct(self, fd: int, offset: int, nbytes: int, out: np.ndarray) -> bool:
+        return nbytes == out.nbytes and os.preadv(fd, [out.data.cast("B")], offset) == nbytes
+
+
+class BloscChunkCodec:
+    """Inner codecs ``bytes`` + ``blosc`` (numcodecs' contextual, thread-safe API)."""
+
+    def __init__(self, codec: BloscCodec) -> None:
+        shuffle = {"noshuffle": 0, "shuffle": 1, "bitshuffle": 2}[codec.shuffle.value]
+        self._blosc = numcodecs.Blosc(cname=codec.cname.value, clevel=codec.clevel, shuffle=shuffle,
+                                      blocksize=codec.blocksize, typesize=codec.typesize)
+
+    def encode(self, chunks: Sequence[np.ndarray]) -> list[tuple[Any, ...]]:
+        """Blosc-compress a shard's chunks, or store them as plain copies where that does not pay.
+
+        The first chunk is compressed. If blosc keeps it as a plain copy (header + bytes, flag
+        ``BLOSC_MEMCPYED``) or shrinks it less than :data:`PLAIN_BELOW_RATIO`, it and the
+        following chunks of the same size are stored as plain copies without trying: valid
+        blosc that any blosc decoder reads, and that :meth:`read_direct` reads with no
+        decoding. Camera color is such a case (lz4 saves 0-25 % at a third of the read speed);
+        clean renders compress.
+        """
+        out: list[tuple[Any, ...]] = []
+        plain_header: bytes | None = None
+        for chunk in chunks:
+            if plain_header is None or chunk.nbytes != _stored_nbytes(plain_header):
+                data = self._blosc.encode(chunk)
+                if len(data) * PLAIN_BELOW_RATIO <= chunk.nbytes:
+                    out.append((data,))
+                    plain_header = None
+                    continue
+                plain_header = _plain_header(data, chunk.nbytes)
+            out.append((plain_header, chunk.data.cast("B")))
+        return out
+
+    def decode_into(self, data: memoryview, out: np.ndarray) -> None:
+        nbytes = int.from_bytes(data[4:8], "little") if len(data) >= BLOSC_HEADER else -1
+        if nbytes != out.nbytes:
+            raise ValueError(f"blosc chunk holds {nbytes} bytes, expected {out.nbytes}")
+        self._blosc.decode(data, out=out)
+
+    def read_direct(self, fd: int, offset: int, nbytes: int, out: np.ndarray) -> bool:
+        """Read a chunk that blosc kept as a plain copy with one ``preadv`` and no decoding.
+
+        Blosc stores an incompressible buffer as its 16-byte header followed by the bytes
+        unchanged (flag ``BLOSC_MEMCPYED``), as it does for camera color with lz4.
+        """
+        if nbytes != out.nbytes + BLOSC_HEADER:
+            return False
+        header = bytearray(BLOSC_HEADER)
+        if os.preadv(fd, [header, out.data.cast("B")], offset) != nbytes:
+            return False
+        stored = int.from_bytes(header[4:8], "little")
+        compressed = int.from_bytes(header[12:16], "little")
+        return bool(header[2] & BLOSC_MEMCPYED) and stored == out.nbytes and compressed == nbytes
+
+
+def _stored_nbytes(header: bytes) -> int:
+    return int.from_bytes(header[4:8], "little")
+
+
+def _plain_header(compressed: bytes, nbytes: int) -> bytes:
+    """The header blosc writes when it stores ``nbytes`` as a plain copy, made from the header
+    of its compressed output (version, codec, flags, type and block size kept)."""
+    header = bytearray(compressed[:BLOSC_HEADER])
+    header[2] |= BLOSC_MEMCPYED
+    header[12:16] = (nbytes + BLOSC_HEADER).to_bytes(4, "little")
+    return bytes(header)
+
+
+class ZstdChunkCodec:
+    """Inner codecs ``bytes`` + ``zstd``."""
+
+    def __init__(self, codec: ZstdCodec) -> None:
+        self._zstd = numcodecs.Zstd(level=codec.level, checksum=codec.checksum)
+
+    def encode(self, chunks: Sequence[np.ndarray]) -> list[tuple[Any, ...]]:
+        return [(self._zstd.encode(chunk),) for chunk in chunks]
+
+    def decode_into(self, data: memoryview, out: np.ndarray) -> None:
+        nbytes = zstd_content_size(data)
+        if nbytes is None:
+            decoded = self._zstd.decode(data)
+            RawCodec().decode_into(memoryview(decoded).cast("B"), out)
+            return
+        if nbytes != out.nbytes:
+            raise ValueError(f"zstd frame holds {nbytes} bytes, expected {out.nbytes}")
+        self._zstd.decode(data, out=out)
+
+    def read_direct(self, fd: int, offset: int, nbytes: int, out: np.ndarray) -> bool:
+        return False
+
+
+def zstd_content_size(data: memoryview) -> int | None:
+    """The decompressed size in the header of a zstd frame, ``None`` if it is not recorded.
+
+    Raises:
+        ValueError: ``data`` does not start with a zstd frame.
+    """
+    if len(data) < 6 or bytes(data[:4]) != b"\x28\xb5\x2f\xfd":
+        raise ValueError("not a zstd frame")
+    descriptor = data[4]
+    fcs_flag, single_segment, dict_flag = descriptor >> 6, (descriptor >> 5) & 1, descriptor & 3
+    pos = 5 + (0 if single_segment else 1) + (0, 1, 2, 4)[dict_flag]
+    size = (1 if single_segment else 0, 2, 4, 8)[fcs_flag]
+    if size == 0:
+        return None
+    value = int.from_bytes(data[pos:pos + size], "little")
+    return value + 256 if size == 2 else value
+
+
+
+def little_bytes(codec: object) -> bool:
+    return isinstance(codec, BytesCodec) and (codec.endian is None or codec.endian.value == "little")
+
+
+def chunk_codec(codecs: Sequence[object], dtype: np.dtype[Any]) -> ChunkCodec | None:
+    if not codecs or not little_bytes(codecs[0]) or len(codecs) > 2:
+        return None
+    if dtype.itemsize > 1 and getattr(codecs[0], "endian", None) is None:
+        return None
+    if len(codecs) == 1:
+        return RawCodec()
+    compressor = codecs[1]
+    if isinstance(compressor, BloscCodec):
+        return BloscChunkCodec(compressor)
+    if isinstance(compressor, ZstdCodec):
+        return ZstdChunkCodec(compressor)
+    return None
