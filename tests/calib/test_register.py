@@ -80,3 +80,12 @@ def test_register_box_needs_parallax_and_reach() -> None:
     assert parallax_reach_px(np.array([[250, 0]], np.uint16), thermal_map) == 15
     assert parallax_reach_px(np.zeros((2, 2), np.uint16), thermal_map) == 0
     assert parallax_reach_px(depth, ThermalMap(IDENTITY)) == 0
+
+
+def test_thermal_map_needs_parallax_and_depth_together() -> None:
+    with pytest.raises(ValueError, match="together"):
+        ThermalMap(IDENTITY, np.array([1.0, 2.0]))
+    with pytest.raises(ValueError, match="positive"):
+        ThermalMap(IDENTITY, np.array([1.0, 2.0]), 0.0)
+    shifted = ThermalMap(IDENTITY, np.array([0.0, -10.0]), 1.0).affine_at(0.5)
+    np.testing.assert_allclose(shifted, [[1, 0, 0], [0, 1, -10]])

@@ -32,6 +32,12 @@ class ThermalMap:
     parallax: np.ndarray | None = None
     reference_depth_m: float | None = None
 
+    def __post_init__(self) -> None:
+        if (self.parallax is None) != (self.reference_depth_m is None):
+            raise ValueError("a thermal map's parallax and reference depth are given together")
+        if self.reference_depth_m is not None and not self.reference_depth_m > 0:
+            raise ValueError(f"reference depth must be positive, got {self.reference_depth_m}")
+
     @classmethod
     def from_meta(cls, meta: CalibrationMeta) -> ThermalMap:
         """The map a calibration's metadata describes."""
