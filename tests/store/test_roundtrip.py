@@ -138,3 +138,23 @@ def test_damaged_hdf5_chunk_is_a_corrupt_data_error(tmp_path: Path, info: Datase
     damaged = r"d\.h5: /trials/r0/depth cannot be read"
     with uwlpd.open_dataset(path) as ds, pytest.raises(CorruptDataError, match=damaged):
         ds.trials["r0"].depth[0]
+
+
+def test_hdf5_uncompressed_chunks_carry_a_checksum(tmp_path: Path, info: DatasetInfo) -> None:
+    """Color is stored without deflate (no adler32 of its own): Fletcher-32 catches a flipped byte."""
+    from uwlpd.errors import CorruptDataError
+
+    path = tmp_path / "c.h5"
+    with uwlpd.create_dataset(path, info) as w:
+        w.add_trial(*make_robot("r0"))
+    with h5py.File(path) as h5:
+        color = h5["trials/r0/color"]
+        assert color.compression is None and color.fletcher32
+        chunk = color.id.get_chunk_info(1)
+    raw = bytearray(path.read_bytes())
+    raw[chunk.byte_offset + 100] ^= 0x01
+    path.write_bytes(bytes(raw))
+    with uwlpd.open_dataset(path) as ds:
+        ds.trials["r0"].color[0]  # the other chunks read as before
+        with pytest.raises(CorruptDataError, match="color cannot be read"):
+            ds.trials["r0"].color[1]

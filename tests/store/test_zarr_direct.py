@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 import pytest
 import zarr
-from zarr.codecs import BloscCodec, ZstdCodec
+from zarr.codecs import BloscCodec, Crc32cCodec, ZstdCodec
 
 from uwlpd.errors import CorruptDataError, LayoutError, WriteError
 from uwlpd.store import layout, zarr_chunks, zarr_direct
@@ -30,6 +30,9 @@ COMPRESSORS: dict[str, Any] = {
     "blosc-zstd-shuffle": [BloscCodec(cname="zstd", clevel=1, shuffle="shuffle")],
     "blosc-zstd-bitshuffle": [BloscCodec(cname="zstd", clevel=1, shuffle="bitshuffle")],
     "zstd": [ZstdCodec(level=1)],
+    "raw+crc32c": [Crc32cCodec()],  # uwlpd writes a crc32c after every chunk
+    "blosc-lz4+crc32c": [BloscCodec(cname="lz4", clevel=5, shuffle="noshuffle"), Crc32cCodec()],
+    "zstd+crc32c": [ZstdCodec(level=1), Crc32cCodec()],
 }
 
 KEYS: list[Any] = [
@@ -145,7 +148,7 @@ def test_incompressible_blosc_chunks_read_without_decoding(tmp_path: Path) -> No
     offset, nbytes = _index(spec, 0)[0] or (0, 0)
     assert nbytes == noise[0].nbytes + zarr_chunks.BLOSC_HEADER
     out = np.empty((1, 64, 64, 3), np.uint8)
-    assert isinstance(spec.codec, zarr_chunks.BloscChunkCodec)
+    assert isinstance(spec.codec.codec, zarr_chunks.BloscChunkCodec) and not spec.codec.checksum
     fd = os.open(spec.shard_path(0), os.O_RDONLY)
     try:
         assert spec.codec.read_direct(fd, offset, nbytes, out)
@@ -202,6 +205,29 @@ def test_damaged_index_is_reported(tmp_path: Path) -> None:
     with pytest.raises(CorruptDataError, match="shard index") as info:
         ZarrArray(z)[5]
     assert isinstance(info.value, LayoutError)  # a damaged store is a wrong layout too
+
+
+@pytest.mark.parametrize("name", ["raw+crc32c", "blosc-lz4+crc32c", "zstd+crc32c"])
+@pytest.mark.parametrize("incompressible", [True, False])
+def test_damaged_chunk_is_reported(tmp_path: Path, name: str, incompressible: bool) -> None:
+    """A flipped byte inside a checksummed chunk (read directly, or decoded) is an error naming
+    the shard, where without the checksum a plain or lz4 chunk would read back wrong."""
+    rng = np.random.default_rng(2)
+    data = rng.integers(0, 256, (FRAMES, 16, 16, 3), dtype=np.uint8) if incompressible else _frames(
+        (FRAMES, 16, 16, 3), "uint8")
+    z = _zarr_array(tmp_path / "a", data, COMPRESSORS[name])
+    spec = zarr_direct.shard_layout(z)
+    assert spec is not None and spec.codec.checksum
+    offset, nbytes = _index(spec, 0)[1] or (0, 0)
+    raw = bytearray(Path(spec.shard_path(0)).read_bytes())
+    raw[offset + nbytes // 2] ^= 0x10
+    Path(spec.shard_path(0)).write_bytes(bytes(raw))
+    zarr_direct.clear_index_cache()
+    with pytest.raises(CorruptDataError, match=r"damaged: a chunk does not decode \(.*crc32c"):
+        ZarrArray(z)[1]
+    _same(ZarrArray(z)[0], data[0])  # the other chunks read as before
+    with pytest.raises(ValueError, match="checksum"):  # plain zarr finds it too
+        zarr.open_array(str(tmp_path / "a"), mode="r")[1]
 
 
 def test_zstd_content_size() -> None:

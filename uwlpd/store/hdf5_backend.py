@@ -75,11 +75,13 @@ def hdf5_filters(codec: Codec, dtype: np.dtype[Any]) -> dict[str, Any]:
     reads a frame ~13x slower (``tools/bench_store.py``, docs/benchmarks.md). Every other codec
     becomes deflate level 1, after byte shuffle for multi-byte types where the codec shuffles;
     level 3 makes depth 7.4x instead of 6.1x smaller at 0.7x the speed, level 6 9x at 0.3x.
+    Every chunk carries a checksum, so damaged bytes are an error on read: deflate's own adler32,
+    and the built-in Fletcher-32 filter where a chunk is stored uncompressed.
     """
     from uwlpd.store.layout import FAST
 
     if codec.cname == "none" or codec == FAST:
-        return {}
+        return {"fletcher32": True}
     shuffle = codec.shuffle != "noshuffle" and dtype.itemsize > 1
     return {"compression": "gzip", "compression_opts": 1, "shuffle": shuffle}
 

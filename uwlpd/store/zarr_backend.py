@@ -30,7 +30,7 @@ from typing import Any
 import numcodecs
 import numpy as np
 import zarr
-from zarr.codecs import BloscCodec
+from zarr.codecs import BloscCodec, Crc32cCodec
 
 from uwlpd.errors import DatasetExistsError, DatasetNotFoundError, ReadOnlyError, WriteError
 from uwlpd.store.backend import ArrayHandle, Backend, GroupWriter, JSONDict, is_remote, local_path
@@ -290,7 +290,7 @@ class ZarrGroupWriter(GroupWriter):
             dtype=spec.dtype,
             chunks=spec.chunk_shape(shape),
             shards=spec.shard_shape(shape),
-            compressors=[compressor] if compressor is not None else None,
+            compressors=[c for c in (compressor, Crc32cCodec()) if c is not None],  # every chunk checksummed
             fill_value=0,
             attributes=attrs,
             dimension_names=dims,

@@ -1,5 +1,6 @@
 """The inner-chunk codecs of a Zarr v3 shard that :mod:`uwlpd.store.zarr_direct` reads and writes
-itself: ``bytes`` alone, ``bytes`` + ``blosc`` and ``bytes`` + ``zstd``."""
+itself: ``bytes`` alone, ``bytes`` + ``blosc`` and ``bytes`` + ``zstd``, each optionally
+followed by ``crc32c``, which uwlpd writes so that a damaged chunk is an error, not wrong data."""
 
 from __future__ import annotations
 
@@ -7,9 +8,13 @@ import os
 from collections.abc import Sequence
 from typing import Any, Protocol
 
+import crc32c
 import numcodecs
 import numpy as np
-from zarr.codecs import BloscCodec, BytesCodec, ZstdCodec
+from zarr.codecs import BloscCodec, BytesCodec, Crc32cCodec, ZstdCodec
+
+CRC_NBYTES = 4
+"""Size of a crc32c."""
 
 BLOSC_HEADER = 16
 BLOSC_MEMCPYED = 0x02
@@ -22,7 +27,7 @@ every frame (lz4 on JPEG-decoded camera color: 1.2-1.3x, 3x slower frame reads).
 
 
 class ChunkCodec(Protocol):
-    """Bytes <-> one inner chunk, for the codecs this module understands."""
+    """Bytes <-> one inner chunk, for the compressors this module understands."""
 
     def encode(self, chunks: Sequence[np.ndarray]) -> list[tuple[Any, ...]]:
         """The stored bytes of each C-contiguous chunk, as buffers to write one after another."""
@@ -30,12 +35,12 @@ class ChunkCodec(Protocol):
     def decode_into(self, data: memoryview, out: np.ndarray) -> None:
         """Decode stored ``data`` into the C-contiguous ``out``; raise ``ValueError`` on a size mismatch."""
 
-    def read_direct(self, fd: int, offset: int, nbytes: int, out: np.ndarray) -> bool:
-        """Read a chunk that is stored as its plain bytes straight from the file into ``out``.
+    def plain_prefix(self, nbytes: int, out: np.ndarray) -> int | None:
+        """If ``nbytes`` stored bytes can be a plain copy of ``out``'s bytes, the length of the
+        header before them (0: none); ``None`` when they cannot."""
 
-        Returns:
-            Whether it was; if not, ``out`` is undefined and the caller reads and decodes.
-        """
+    def is_plain(self, prefix: bytes, nbytes: int, out: np.ndarray) -> bool:
+        """Whether the chunk read with that header is the plain copy now in ``out``."""
 
 
 class RawCodec:
@@ -49,8 +54,11 @@ class RawCodec:
             raise ValueError(f"stored chunk has {len(data)} bytes, expected {out.nbytes}")
         out.data.cast("B")[:] = data
 
-    def read_direct(self, fd: int, offset: int, nbytes: int, out: np.ndarray) -> bool:
-        return nbytes == out.nbytes and os.preadv(fd, [out.data.cast("B")], offset) == nbytes
+    def plain_prefix(self, nbytes: int, out: np.ndarray) -> int | None:
+        return 0 if nbytes == out.nbytes else None
+
+    def is_plain(self, prefix: bytes, nbytes: int, out: np.ndarray) -> bool:
+        return True
 
 
 class BloscChunkCodec:
@@ -90,20 +98,15 @@ class BloscChunkCodec:
             raise ValueError(f"blosc chunk holds {nbytes} bytes, expected {out.nbytes}")
         self._blosc.decode(data, out=out)
 
-    def read_direct(self, fd: int, offset: int, nbytes: int, out: np.ndarray) -> bool:
-        """Read a chunk that blosc kept as a plain copy with one ``preadv`` and no decoding.
+    def plain_prefix(self, nbytes: int, out: np.ndarray) -> int | None:
+        """Blosc stores an incompressible buffer as its 16-byte header followed by the bytes
+        unchanged (flag ``BLOSC_MEMCPYED``), as it does for camera color with lz4."""
+        return BLOSC_HEADER if nbytes == out.nbytes + BLOSC_HEADER else None
 
-        Blosc stores an incompressible buffer as its 16-byte header followed by the bytes
-        unchanged (flag ``BLOSC_MEMCPYED``), as it does for camera color with lz4.
-        """
-        if nbytes != out.nbytes + BLOSC_HEADER:
-            return False
-        header = bytearray(BLOSC_HEADER)
-        if os.preadv(fd, [header, out.data.cast("B")], offset) != nbytes:
-            return False
-        stored = int.from_bytes(header[4:8], "little")
-        compressed = int.from_bytes(header[12:16], "little")
-        return bool(header[2] & BLOSC_MEMCPYED) and stored == out.nbytes and compressed == nbytes
+    def is_plain(self, prefix: bytes, nbytes: int, out: np.ndarray) -> bool:
+        stored = int.from_bytes(prefix[4:8], "little")
+        compressed = int.from_bytes(prefix[12:16], "little")
+        return bool(prefix[2] & BLOSC_MEMCPYED) and stored == out.nbytes and compressed == nbytes
 
 
 def _stored_nbytes(header: bytes) -> int:
@@ -138,7 +141,10 @@ class ZstdChunkCodec:
             raise ValueError(f"zstd frame holds {nbytes} bytes, expected {out.nbytes}")
         self._zstd.decode(data, out=out)
 
-    def read_direct(self, fd: int, offset: int, nbytes: int, out: np.ndarray) -> bool:
+    def plain_prefix(self, nbytes: int, out: np.ndarray) -> int | None:
+        return None
+
+    def is_plain(self, prefix: bytes, nbytes: int, out: np.ndarray) -> bool:
         return False
 
 
@@ -165,16 +171,86 @@ def little_bytes(codec: object) -> bool:
     return isinstance(codec, BytesCodec) and (codec.endian is None or codec.endian.value == "little")
 
 
-def chunk_codec(codecs: Sequence[object], dtype: np.dtype[Any]) -> ChunkCodec | None:
+class StoredChunks:
+    """How the inner chunks of one array are stored: a compressor, and whether each chunk ends
+    with the little-endian crc32c of the bytes before it (Zarr's ``crc32c`` codec).
+
+    Args:
+        codec: the compressor (or none). checksum: chunks end with their crc32c.
+    """
+
+    def __init__(self, codec: ChunkCodec, checksum: bool) -> None:
+        self.codec, self.checksum = codec, checksum
+
+    def encode(self, chunks: Sequence[np.ndarray]) -> list[tuple[Any, ...]]:
+        """The stored bytes of each C-contiguous chunk, as buffers to write one after another."""
+        parts = self.codec.encode(chunks)
+        if not self.checksum:
+            return parts
+        out = []
+        for buffers in parts:
+            crc = 0
+            for buffer in buffers:
+                crc = crc32c.crc32c(buffer, crc)  # hardware crc32c, the GIL released for large buffers
+            out.append((*buffers, crc.to_bytes(CRC_NBYTES, "little")))
+        return out
+
+    def decode_into(self, data: memoryview, out: np.ndarray) -> None:
+        """Check and decode one chunk's stored ``data`` into ``out``.
+
+        Raises:
+            ValueError: the checksum does not match, or the chunk does not decode to ``out``'s size.
+        """
+        if self.checksum:
+            if len(data) < CRC_NBYTES:
+                raise ValueError(f"a checksummed chunk of {len(data)} bytes")
+            _check_crc(crc32c.crc32c(data[:-CRC_NBYTES]), data[-CRC_NBYTES:])
+            data = data[:-CRC_NBYTES]
+        self.codec.decode_into(data, out)
+
+    def read_direct(self, fd: int, offset: int, nbytes: int, out: np.ndarray) -> bool:
+        """Read a chunk stored as a plain copy of its bytes straight from the file into ``out``,
+        with one ``preadv`` and no decoding (its checksum checked).
+
+        Returns:
+            Whether it was such a chunk; if not, ``out`` is undefined and the caller reads and
+            decodes it.
+
+        Raises:
+            ValueError: it was, and its checksum does not match.
+        """
+        tail = CRC_NBYTES if self.checksum else 0
+        skip = self.codec.plain_prefix(nbytes - tail, out)
+        if skip is None:
+            return False
+        prefix, crc = bytearray(skip), bytearray(tail)
+        buffers = [b for b in (prefix, out.data.cast("B"), crc) if len(b)]
+        if os.preadv(fd, buffers, offset) != nbytes or not self.codec.is_plain(bytes(prefix), nbytes - tail, out):
+            return False
+        if self.checksum:
+            _check_crc(crc32c.crc32c(out.data.cast("B"), crc32c.crc32c(bytes(prefix))), crc)
+        return True
+
+
+def _check_crc(computed: int, stored: bytes | bytearray | memoryview) -> None:
+    if computed != int.from_bytes(stored, "little"):
+        raise ValueError(f"its crc32c {int.from_bytes(stored, 'little'):08x} does not match the data ({computed:08x})")
+
+
+def stored_chunks(codecs: Sequence[object], dtype: np.dtype[Any]) -> StoredChunks | None:
+    """How chunks with these inner codecs are stored: ``bytes`` (little-endian), optionally one
+    ``blosc`` or ``zstd``, optionally ``crc32c`` last; ``None`` for anything else."""
+    checksum = bool(codecs) and isinstance(codecs[-1], Crc32cCodec)
+    codecs = list(codecs[:-1] if checksum else codecs)
     if not codecs or not little_bytes(codecs[0]) or len(codecs) > 2:
         return None
     if dtype.itemsize > 1 and getattr(codecs[0], "endian", None) is None:
         return None
     if len(codecs) == 1:
-        return RawCodec()
+        return StoredChunks(RawCodec(), checksum)
     compressor = codecs[1]
     if isinstance(compressor, BloscCodec):
-        return BloscChunkCodec(compressor)
+        return StoredChunks(BloscChunkCodec(compressor), checksum)
     if isinstance(compressor, ZstdCodec):
-        return ZstdChunkCodec(compressor)
+        return StoredChunks(ZstdChunkCodec(compressor), checksum)
     return None

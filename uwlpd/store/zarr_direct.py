@@ -8,9 +8,10 @@ into the output array. The same module encodes whole shards, so writers can prod
 files in parallel without zarr's per-chunk overhead.
 
 Everything here reads and writes standard Zarr v3: the ``sharding_indexed`` codec with its
-index at the end of the shard (``bytes`` + ``crc32c``), inner codecs ``bytes`` and optionally
-one ``blosc`` or ``zstd`` codec (:mod:`uwlpd.store.zarr_chunks`). Any other array (other codecs, remote stores, chunks that
-split a frame) makes :func:`shard_layout` return ``None`` and callers use zarr itself.
+index at the end of the shard (``bytes`` + ``crc32c``), inner codecs ``bytes``, optionally one
+``blosc`` or ``zstd`` codec and optionally ``crc32c`` (:mod:`uwlpd.store.zarr_chunks`). Any
+other array (other codecs, remote stores, chunks that split a frame) makes
+:func:`shard_layout` return ``None`` and callers use zarr itself.
 
 Shard file layout (little-endian)::
 
@@ -40,7 +41,7 @@ from zarr.codecs import (
 from zarr.storage import LocalStore
 
 from uwlpd.errors import CorruptDataError
-from uwlpd.store.zarr_chunks import ChunkCodec, chunk_codec, little_bytes
+from uwlpd.store.zarr_chunks import CRC_NBYTES, StoredChunks, little_bytes, stored_chunks
 
 EMPTY = 2**64 - 1
 """Offset and length of an inner chunk that is not stored."""
@@ -48,7 +49,6 @@ EMPTY = 2**64 - 1
 INDEX_CACHE_SIZE = 4096
 """Parsed shard indexes kept per process (one entry is a few hundred bytes)."""
 
-_CRC_NBYTES = 4
 _IOV_MAX = 1024
 
 
@@ -66,7 +66,7 @@ class ShardLayout:
         fill_value: 0-d array of ``dtype``; what unwritten chunks read as.
         shard_frames: frames per shard.
         chunk_frames: frames per inner chunk.
-        codec: encodes and decodes one inner chunk.
+        codec: how one inner chunk is stored (compressor, checksum).
         chunk_key: shard number -> key of its file relative to ``directory`` (``c/3/0/0``).
     """
 
@@ -76,7 +76,7 @@ class ShardLayout:
     fill_value: np.ndarray
     shard_frames: int
     chunk_frames: int
-    codec: ChunkCodec
+    codec: StoredChunks
     chunk_key: Callable[[int], str]
 
     @property
@@ -92,7 +92,7 @@ class ShardLayout:
     @property
     def index_nbytes(self) -> int:
         """Size of a shard's index including its crc32c."""
-        return 16 * self.chunks_per_shard + _CRC_NBYTES
+        return 16 * self.chunks_per_shard + CRC_NBYTES
 
     @property
     def num_shards(self) -> int:
@@ -129,7 +129,7 @@ def shard_layout(array: zarr.Array[Any]) -> ShardLayout | None:
         return None
     if sharding.index_location != ShardingCodecIndexLocation.end or not _plain_index(sharding):
         return None
-    codec = chunk_codec(sharding.codecs, dtype)
+    codec = stored_chunks(sharding.codecs, dtype)
     if codec is None:
         return None
     encoding = meta.chunk_key_encoding
@@ -193,8 +193,8 @@ def shard_index(layout: ShardLayout, fd: int, path: str) -> list[tuple[int, int]
     raw = os.pread(fd, size, data_end) if data_end >= 0 else b""
     if len(raw) != size:
         raise _corrupt(path, f"{st.st_size} bytes cannot hold a {size}-byte shard index")
-    stored_crc = int.from_bytes(raw[-_CRC_NBYTES:], "little")
-    if google_crc32c.value(raw[:-_CRC_NBYTES]) != stored_crc:
+    stored_crc = int.from_bytes(raw[-CRC_NBYTES:], "little")
+    if google_crc32c.value(raw[:-CRC_NBYTES]) != stored_crc:
         raise _corrupt(path, "the crc32c of its index does not match")
     pairs = np.frombuffer(raw, dtype="<u8", count=2 * layout.chunks_per_shard).reshape(-1, 2).tolist()
     entries: list[tuple[int, int] | None] = []
@@ -282,8 +282,12 @@ def _read_frame_chunks(
         span = index[j]
         if span is None:
             out[k] = layout.fill_value
-        elif not layout.codec.read_direct(fd, *span, out[k:k + 1]):
-            pending.append((k, j))
+        else:
+            try:
+                if not layout.codec.read_direct(fd, *span, out[k:k + 1]):
+                    pending.append((k, j))
+            except ValueError as exc:
+                raise _corrupt(path, f"a chunk does not decode ({exc})") from None
     if pending:
         data = _read_chunks(fd, path, index, sorted({j for _, j in pending}))
         for k, j in pending:
@@ -357,7 +361,7 @@ def encode_shard(layout: ShardLayout, block: np.ndarray) -> list[Any]:
         parts.extend(buffers)
         offset += nbytes
     raw = index.tobytes()
-    parts.append(raw + google_crc32c.value(raw).to_bytes(_CRC_NBYTES, "little"))
+    parts.append(raw + google_crc32c.value(raw).to_bytes(CRC_NBYTES, "little"))
     return parts
 
 
