@@ -54,7 +54,7 @@ def liquid_candidates(thermal: Frames, affine: np.ndarray, valid: np.ndarray, pa
 
     def threshold(t: int, lo: float, hi: float) -> None:
         cut[t] = norm.cut_values(np.array([lo]), np.array([hi]), params.threshold, np.dtype(dtype))[0]
-        np.greater(buffer, buffer.dtype.type(cut[t]) if dtype == np.uint16 else cut[t], out=liquid[t])
+        norm.above_cut(buffer[None], cut[t:t + 1], out=liquid[t:t + 1])
         liquid[t] &= valid
 
     waiting = []

@@ -69,9 +69,9 @@ def cut_values(lo: np.ndarray, hi: np.ndarray, level: float, dtype: np.dtype[Any
     return np.floor(cut) if np.dtype(dtype).kind in "ui" else cut
 
 
-def above_cut(frames: np.ndarray, cut: np.ndarray) -> np.ndarray:
-    """bool (T, H, W): pixels of each frame above its cut."""
-    out = np.empty(frames.shape, bool)
+def above_cut(frames: np.ndarray, cut: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """bool (T, H, W): pixels of each frame above its cut (into ``out`` when given)."""
+    out = np.empty(frames.shape, bool) if out is None else out
     for t, frame in enumerate(frames):
         np.greater(frame, frame.dtype.type(cut[t]) if frame.dtype.kind in "ui" else cut[t], out=out[t])
     return out

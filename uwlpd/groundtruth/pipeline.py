@@ -27,9 +27,8 @@ class GroundTruthInputs:
     Attributes:
         depth_mm: (T, H, W) uint16, registered to color.
         thermal: (T, h, w) uint16 thermal counts in the thermal camera's pixels.
-        affine: 2x3 thermal -> color. camera: color intrinsics.
-        parallax: (2,) the calibration's parallax vector (px m) with its ``reference_depth_m``,
-            or ``None`` (registration by the affine alone).
+        thermal_map: the calibration's thermal -> color map; with its parallax, pixels are also
+            registered at their own depth. camera: color intrinsics.
         scale_factor, add_offset: radiometry, deg C = counts * scale_factor + add_offset.
         moving_target: find the target per frame (high motion) instead of once.
         onset_frame: onset given by the recording, overriding detection.
@@ -38,20 +37,13 @@ class GroundTruthInputs:
 
     depth_mm: Frames
     thermal: Frames
-    affine: np.ndarray
+    thermal_map: ThermalMap
     camera: CameraModel
     scale_factor: float = THERMAL_SCALE_FACTOR
     add_offset: float = THERMAL_ADD_OFFSET
     moving_target: bool = False
     onset_frame: int | None = None
     near_m: float | None = None
-    parallax: np.ndarray | None = None
-    reference_depth_m: float | None = None
-
-    @property
-    def thermal_map(self) -> ThermalMap:
-        """The calibration's thermal -> color map."""
-        return ThermalMap(np.asarray(self.affine, np.float64), self.parallax, self.reference_depth_m)
 
 
 @dataclass
@@ -92,10 +84,11 @@ def ground_truth(inputs: GroundTruthInputs, params: GroundTruthParams | None = N
     lap = _Laps()
     depth = inputs.depth_mm
     size = (depth.shape[2], depth.shape[1])
-    valid = valid_mask(inputs.affine, (inputs.thermal.shape[2], inputs.thermal.shape[1]), size)
+    affine = inputs.thermal_map.affine
+    valid = valid_mask(affine, (inputs.thermal.shape[2], inputs.thermal.shape[1]), size)
     if not valid.any():
         raise GroundTruthError(f"{where}: the calibration maps no thermal pixel into the color image")
-    found = liquid_candidates(inputs.thermal, inputs.affine, valid, params,
+    found = liquid_candidates(inputs.thermal, affine, valid, params,
                               to_celsius=(inputs.scale_factor, inputs.add_offset), onset_frame=inputs.onset_frame)
     liquid, onset = found.liquid, found.onset
     lap("register+normalize+threshold")
@@ -105,7 +98,7 @@ def ground_truth(inputs: GroundTruthInputs, params: GroundTruthParams | None = N
             steps[name] = liquid.copy()
 
     keep("threshold")
-    if params.use_parallax and inputs.parallax is not None:
+    if params.use_parallax and inputs.thermal_map.parallax is not None:
         register_at_depth(liquid, valid, found.cut, inputs.thermal, inputs.depth_mm, inputs.thermal_map)
         keep("parallax")
         lap("parallax")

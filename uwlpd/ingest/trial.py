@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from uwlpd import __version__
+from uwlpd.calib.fit import ThermalMap
 from uwlpd.errors import CalibrationError, MetadataError
 from uwlpd.groundtruth import GroundTruthInputs, GroundTruthParams, ground_truth
 from uwlpd.meta.calibration import CalibrationMeta
@@ -141,11 +142,9 @@ def _inputs(
 ) -> GroundTruthInputs:
     camera: CameraModel = meta.color_camera  # type: ignore[assignment]
     return GroundTruthInputs(
-        depth_mm=depth, thermal=counts, affine=np.asarray(calibration.affine), camera=camera,
+        depth_mm=depth, thermal=counts, thermal_map=ThermalMap.from_meta(calibration), camera=camera,
         scale_factor=THERMAL_SCALE_FACTOR, add_offset=THERMAL_ADD_OFFSET,
         moving_target=meta.variables.motion == "high", onset_frame=meta.onset_frame, near_m=meta.near_m,
-        parallax=None if calibration.parallax_px_m is None else np.asarray(calibration.parallax_px_m),
-        reference_depth_m=calibration.reference_depth_m,
     )
 
 
