@@ -86,8 +86,11 @@ class BackendConformance:
     def replace_with_float(self, path: Path, trial: str, name: str) -> None:
         raise NotImplementedError
 
-    def set_trial_attr(self, path: Path, trial: str, key: str, value: Any) -> None:
+    def set_group_attr(self, path: Path, group: str, key: str, value: Any) -> None:
         raise NotImplementedError
+
+    def set_trial_attr(self, path: Path, trial: str, key: str, value: Any) -> None:
+        self.set_group_attr(path, f"trials/{trial}", key, value)
 
     def make_foreign(self, path: Path) -> None:
         raise NotImplementedError
@@ -238,11 +241,15 @@ class BackendConformance:
     def test_newer_minor_ignores_new_fields(self, filled: Path) -> None:
         self.set_root_attr(filled, layout.FORMAT_ATTR, "1.4")
         self.set_trial_attr(filled, "r0", "future_field", {"x": 1})
+        self.set_group_attr(filled, "calibrations/cal-1", "future_field", [1, 2])
         with uwlpd.open_dataset(filled) as ds:
             assert ds.trials["r0"].meta.variables.source == "mug"
+            assert ds.calibrations["cal-1"].meta == calibration_meta()
         self.set_root_attr(filled, layout.FORMAT_ATTR, "1.0")
         with uwlpd.open_dataset(filled) as ds, pytest.raises(MetadataError, match="future_field"):
             ds.trials["r0"]
+        with uwlpd.open_dataset(filled) as ds, pytest.raises(MetadataError, match="future_field"):
+            ds.calibrations["cal-1"]
 
     def test_missing_array_named(self, filled: Path) -> None:
         self.delete_array(filled, "r1", "labels/valid")
@@ -276,8 +283,8 @@ class TestZarrBackend(BackendConformance):
         del group[name]
         group.create_array(name, shape=shape, dtype="float32")
 
-    def set_trial_attr(self, path: Path, trial: str, key: str, value: Any) -> None:
-        zarr.open_group(path, mode="r+")[f"trials/{trial}"].attrs[key] = value
+    def set_group_attr(self, path: Path, group: str, key: str, value: Any) -> None:
+        zarr.open_group(path, mode="r+")[group].attrs[key] = value
 
     def make_foreign(self, path: Path) -> None:
         zarr.open_group(path, mode="w", attributes={"hello": "world"}).create_array("x", shape=(3,), dtype="i4")
@@ -309,9 +316,9 @@ class TestHdf5Backend(BackendConformance):
             del f[f"trials/{trial}/{name}"]
             f.create_dataset(f"trials/{trial}/{name}", shape=shape, dtype="float32")
 
-    def set_trial_attr(self, path: Path, trial: str, key: str, value: Any) -> None:
+    def set_group_attr(self, path: Path, group_path: str, key: str, value: Any) -> None:
         with self._edit(path) as f:
-            group = f[f"trials/{trial}"]
+            group = f[group_path]
             group.attrs[key] = json.dumps(value)
             encoded = [*json.loads(group.attrs["uwlpd_json_attrs"]), key]
             group.attrs["uwlpd_json_attrs"] = json.dumps(encoded)

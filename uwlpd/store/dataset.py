@@ -321,6 +321,8 @@ class Dataset:
             raise CalibrationNotFoundError(f"no calibration {calibration_id!r} in {self.url}")
         path = layout.calibration_path(calibration_id)
         attrs = {k: v for k, v in (self.backend.group_attrs(path) or {}).items() if k != layout.COMPLETE_ATTR}
+        if is_newer_minor(self.format_version):
+            attrs = drop_unknown(CalibrationMeta, attrs)
         meta = validate_model(CalibrationMeta, attrs, f"CalibrationMeta of {calibration_id!r}")
         return Calibration(meta, self.backend.arrays(path))
 
