@@ -24,7 +24,7 @@ from uwlpd.ingest.trial import convert_recording
 from uwlpd.recordings import open_recording
 from uwlpd.store.dataset import create_dataset
 from uwlpd.store.examples import robot_meta
-from uwlpd.synth.calibration import CalibrationParams, write_calibration_recording
+from uwlpd.synth.calibration import BoardRecordingParams, write_calibration_recording
 from uwlpd.synth.robot import random_trial_params, write_robot_trial
 
 FPS = 30.0
@@ -37,7 +37,7 @@ def make_inputs(root: Path, frames: int) -> tuple[list[Path], Path]:
         params = params.model_copy(update={"variables": params.variables.model_copy(
             update={"fill": 90, "trajectory": "dump", "motion": "moderate"})})
         trials.append(write_robot_trial(root / "raw", params))
-    board = write_calibration_recording(root / "cal", CalibrationParams())
+    board = write_calibration_recording(root / "cal", BoardRecordingParams())
     calib = root / "calib.json"
     save_calibration(calibrate_path(str(board)), str(calib))
     return trials, calib

@@ -14,7 +14,7 @@ from uwlpd.ingest.batch import IngestOptions, IngestReport, TrialOutcome, ingest
 from uwlpd.meta.dataset import DatasetInfo
 from uwlpd.show import trial_panel, write_png
 from uwlpd.store.dataset import open_dataset
-from uwlpd.synth.calibration import CalibrationParams as BoardParams
+from uwlpd.synth.calibration import BoardRecordingParams
 from uwlpd.synth.calibration import write_calibration_recording
 from uwlpd.synth.robot import random_trial_params, write_robot_trial
 
@@ -58,7 +58,7 @@ def run_demo(
         variables = params.variables.model_copy(update={"fill": fill, "trajectory": ["dump", "hold", "partial"][i % 3]})
         recordings.append(str(write_robot_trial(root / "raw", params.model_copy(update={"variables": variables}))))
     say(f"wrote {trials} synthetic recordings under {root / 'raw'}")
-    board = write_calibration_recording(root / "calibration", BoardParams(scale=scale, poses=6, frames_per_pose=2))
+    board = write_calibration_recording(root / "calibration", BoardRecordingParams(scale=scale, poses=6, frames_per_pose=2))
     result = calibrate_path(str(board))
     calib = str(root / "calibration" / "calib.json")
     save_calibration(result, calib)

@@ -271,6 +271,10 @@ class CalibrationError(UwlpdError, ValueError):
     """A calibration cannot be computed or is too poor to use."""
 
 
+class CalibrationWarning(UwlpdWarning):
+    """A calibration was computed but something about it is weak (a lens from few or alike views)."""
+
+
 class GroundTruthError(UwlpdError, ValueError):
     """A ground-truth step cannot run on a trial (e.g. no table plane found)."""
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from uwlpd.calib.fit import ThermalMap
 from uwlpd.calib.register import BoxRegistration, register
 from uwlpd.errors import UwlpdError
 from uwlpd.store.dataset import Dataset, Trial
@@ -50,13 +49,13 @@ def trial_panel(dataset: Dataset, trial: Trial, frame: int) -> np.ndarray:
         lo, hi = (np.percentile(depth[seen], [2, 98]) if seen.any() else (0, 1))
         panels.append(_label(colorize(depth, seen, float(lo), float(hi), cv2.COLORMAP_VIRIDIS), "depth"))
     if "thermal" in trial.arrays and trial.meta.calibration_id in dataset.calibration_ids:
-        thermal_map = ThermalMap.from_meta(dataset.calibrations[trial.meta.calibration_id].meta)
+        thermal_map = dataset.calibrations[trial.meta.calibration_id].map
         thermal = np.asarray(trial.thermal_c(frame))
         if thermal_map.parallax is not None and "depth" in trial.arrays:  # each pixel at its own depth
             whole = (0, 0, color.shape[1], color.shape[0])
             temps = BoxRegistration(thermal, trial.depth[frame], thermal_map, whole).values
         else:
-            temps = register(thermal, thermal_map.affine, (color.shape[1], color.shape[0]))
+            temps = register(thermal, thermal_map, (color.shape[1], color.shape[0]))
         valid = trial.labels["valid"][frame] if "valid" in trial.labels else np.ones(temps.shape, bool)
         lo, hi = np.percentile(temps[valid.astype(bool)], [1, 99.9]) if valid.any() else (0.0, 1.0)
         panels.append(_label(colorize(temps, valid, float(lo), float(hi), cv2.COLORMAP_INFERNO),

@@ -18,12 +18,12 @@ from uwlpd.calib.calibrate import (
     save_calibration,
 )
 from uwlpd.calib.detect import orient_like
-from uwlpd.calib.fit import ThermalMap, apply_affine, fit_affine, fit_frames, rmse
+from uwlpd.calib.fit import apply_affine, fit_affine, fit_frames, rmse
 from uwlpd.calib.sources import BoardFrame, board_frames, frames_from_folder
 from uwlpd.cli.main import cli
 from uwlpd.errors import CalibrationError
 from uwlpd.meta.calibration import BoardSpec
-from uwlpd.synth.calibration import CalibrationParams as BoardRecording
+from uwlpd.synth.calibration import BoardRecordingParams as BoardRecording
 from uwlpd.synth.calibration import write_calibration_recording
 from uwlpd.synth.truth import Truth, load_truth
 
@@ -60,6 +60,9 @@ def test_outlier_frame_is_rejected() -> None:
     fit = fit_frames(frames)
     assert fit.rejected == ["f3"] and "f3" not in fit.used
     assert fit.rmse_px < 0.2 and fit.frame_rmse_px["f3"] > 5
+    # in thermal px the same errors are divided by the map's scale (~0.92 color px per thermal px)
+    scale = np.sqrt(abs(np.linalg.det(AFFINE[:, :2])))
+    assert fit.frame_rmse_thermal_px["f3"] == pytest.approx(fit.frame_rmse_px["f3"] / scale, rel=0.02)
     probe = grid(origin=(0.0, 0.0), step=40.0)
     np.testing.assert_allclose(apply_affine(fit.affine, probe), apply_affine(AFFINE, probe), atol=0.1)
 
@@ -91,13 +94,14 @@ def test_synthetic_board_recovers_true_affine(board_recording: Path) -> None:
     result = calibrate_path(str(board_recording))
     truth = load_truth(board_recording / "truth.npz")
     assert result.meta.rmse_px <= 0.5
-    assert len(result.frames_without_board) >= 3  # gap frames with the board out of view
-    fitted = ThermalMap.from_meta(result.meta)
+    assert result.report is not None and len(result.report.missing) >= 3  # gap frames, board out of view
+    fitted = result.map
     assert fitted.parallax is not None and fitted.reference_depth_m is not None
     # the boards stand 0.54-0.69 m away: the parallax is measured, within 5 % of the true one
     assert np.linalg.norm(fitted.parallax - truth.parallax_px_m) < 0.05 * np.linalg.norm(truth.parallax_px_m)
     # at the detected corners (the board's depth) the fitted map is the true one within 0.5 px RMS
     reference = fitted.reference_depth_m
+    assert result.points_thermal is not None
     true_points = apply_affine(true_affine_at(truth, reference), result.points_thermal)
     assert rmse(fitted.affine, result.points_thermal, true_points) <= 0.5
     # and so it is over the whole thermal image (a 9x9 grid of points, extrapolating past the
@@ -154,45 +158,46 @@ def test_save_and_load(board_recording: Path, tmp_path: Path) -> None:
     result = calibrate_path(str(board_recording))
     written = save_calibration(result, str(tmp_path / "calib.json"))
     assert [Path(p).name for p in written] == ["calib.json", "calib.points.npz"]
-    meta, pc, pt = load_calibration(written[0])
-    assert meta == result.meta and pc is not None and pt is not None
-    np.testing.assert_array_equal(pc, result.points_color)
+    loaded = load_calibration(written[0])
+    assert loaded.meta == result.meta and loaded.points_color is not None and loaded.points_thermal is not None
+    np.testing.assert_array_equal(loaded.points_color, result.points_color)
+    np.testing.assert_array_equal(loaded.map.affine, result.map.affine)
     assert json.loads(Path(written[0]).read_text())["calibration_id"] == result.meta.calibration_id
 
 
 def test_too_few_boards_names_the_frames() -> None:
     blank = np.full((120, 160), 128, np.uint8)
     frames = [BoardFrame(f"frame_{i:04d}", blank, blank.astype(np.uint16)) for i in range(4)]
-    with pytest.raises(CalibrationError, match=r"found in both cameras in 0 of 4 frames \(none\); at least 3"):
+    with pytest.raises(CalibrationError, match=r"found in color in 0 of 4 views and thermal in 0 of 4 views; "
+                       r"in both cameras in 0 of 4 views \(none\); at least 3"):
         calibrate(frames, CalibrationParams(), source="empty.mcap")
 
 
 def test_fit_worse_than_limit_is_an_error(board_recording: Path) -> None:
-    with pytest.raises(CalibrationError, match=r"above the limit of 0\.01 px"):
+    with pytest.raises(CalibrationError, match=r"above the limit of 0\.01 thermal px"):
         calibrate_path(str(board_recording), CalibrationParams(max_rmse_px=0.01))
 
 
 def test_real_stereo_photos(shared_data: Path) -> None:
-    """Left plays color and right thermal: the corners correspond, the RMSE is bounded.
+    """Left plays color and right thermal: the corners correspond; one map cannot fit every view.
 
     A single affine is exact at one depth only. The board moves in depth between these views:
-    the mean left-right disparity of a view ranges over ~115-175 px, so one affine cannot fit
-    every view, and the RMSE is dominated by that spread (its standard deviation is ~17 px),
-    with lens distortion (k1 = -0.27 in left_intrinsics.yml) adding a few px within a view.
-    We require RMSE < 30 px. A wrong correspondence (grid reversed) would put corners a board
-    width apart (~300 px), an RMSE above 100 px.
+    the mean left-right disparity of a view ranges over ~115-175 px, so the views disagree by
+    tens of px and the calibration refuses, naming the two views furthest apart. With a limit
+    that admits the spread the fit is written; a wrong correspondence (grid reversed) would put
+    corners a board width apart (~300 px), an RMSE above 100 px.
     """
     folder = shared_data / "opencv-stereo-chessboard"
+    with pytest.raises(CalibrationError, match=r"The views disagree: .* put the board \d+\.\d thermal px apart"):
+        calibrate_path(str(folder))
     result = calibrate_path(str(folder), CalibrationParams(max_rmse_px=30.0))
-    assert len(result.frames_with_board) == 13
-    assert np.isfinite(result.meta.rmse_px) and result.meta.rmse_px < 30.0
-    per_view = len(result.points_color) // len(result.fit.used)
-    for k in range(len(result.fit.used)):
-        pc = result.points_color[k * per_view:(k + 1) * per_view]
-        pt = result.points_thermal[k * per_view:(k + 1) * per_view]
-        view = fit_affine(pt, pc)
-        assert rmse(view, pt, pc) < 8.0  # each view alone: a near-exact affine, so the order corresponds
-        assert np.linalg.det(view[:, :2]) > 0.8  # no flip between the cameras
+    assert result.report is not None and len(result.report.found_both) == 13
+    assert result.meta.rmse_thermal_px is not None and result.meta.rmse_thermal_px < 30.0
+    for view in result.meta.frames_used:
+        pt, pc = result.view_points(view)
+        own = fit_affine(pt, pc)
+        assert rmse(own, pt, pc) < 8.0  # each view alone: a near-exact affine, so the order corresponds
+        assert np.linalg.det(own[:, :2]) > 0.8  # no flip between the cameras
         disparity = pc[:, 0] - pt[:, 0]
         assert (disparity > 80).all()  # every corner is right of its partner, as a stereo pair sees it
     names = [f.name for f in frames_from_folder(str(folder))]
@@ -209,4 +214,4 @@ def test_cli_calibrate(board_recording: Path, tmp_path: Path) -> None:
     assert flat.exit_code == 0 and "no parallax" in flat.stdout
     assert json.loads(out.read_text())["parallax_px_m"] is None
     bad = CliRunner().invoke(cli, ["calibrate", str(board_recording), "-o", str(out), "--board", "7x7"])
-    assert bad.exit_code == 1 and "7x7 board was found in both cameras in 0" in bad.stderr
+    assert bad.exit_code == 1 and "7x7 board was found in color in 0 of" in bad.stderr

@@ -17,7 +17,7 @@ import pytest
 from uwlpd.calib.calibrate import CalibrationResult, calibrate_path
 from uwlpd.groundtruth import GroundTruthParams
 from uwlpd.ingest.trial import convert_recording
-from uwlpd.synth.calibration import CalibrationParams as BoardParams
+from uwlpd.synth.calibration import BoardRecordingParams
 from uwlpd.synth.calibration import write_calibration_recording
 from uwlpd.synth.robot import random_trial_params, write_robot_trial
 from uwlpd.synth.scene import Phenomena
@@ -44,7 +44,7 @@ class Scene:
 
 @pytest.fixture(scope="module")
 def calibration(tmp_path_factory: pytest.TempPathFactory) -> CalibrationResult:
-    board = write_calibration_recording(tmp_path_factory.mktemp("board"), BoardParams(scale=SCALE, poses=6))
+    board = write_calibration_recording(tmp_path_factory.mktemp("board"), BoardRecordingParams(scale=SCALE, poses=6))
     return calibrate_path(str(board))
 
 

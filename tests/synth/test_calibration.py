@@ -12,7 +12,7 @@ import yaml
 
 from uwlpd.errors import SynthError
 from uwlpd.meta import BoardSpec
-from uwlpd.synth import CalibrationParams, load_truth, write_calibration_recording
+from uwlpd.synth import BoardRecordingParams, load_truth, write_calibration_recording
 
 FLAGS = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_FAST_CHECK
 SUBPIX = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.01)
@@ -20,7 +20,7 @@ SUBPIX = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.01)
 
 @pytest.fixture(scope="module")
 def calib_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    params = CalibrationParams(poses=3, frames_per_pose=1, gap_frames=1, seed=2)
+    params = BoardRecordingParams(poses=3, frames_per_pose=1, gap_frames=1, seed=2)
     return write_calibration_recording(tmp_path_factory.mktemp("calib"), params, "folder")
 
 
@@ -74,7 +74,7 @@ def test_true_affine_maps_true_corners(calib_dir: Path) -> None:
 def test_sidecar_and_board_size(tmp_path: Path, calib_dir: Path) -> None:
     side = yaml.safe_load((calib_dir / "calibration.yaml").read_text())
     assert side["board"] == {"cols": 9, "rows": 6} and side["kind"] == "calibration"
-    params = CalibrationParams(poses=1, frames_per_pose=1, gap_frames=0, board=BoardSpec(cols=7, rows=5))
+    params = BoardRecordingParams(poses=1, frames_per_pose=1, gap_frames=0, board=BoardSpec(cols=7, rows=5))
     rec = write_calibration_recording(tmp_path, params, "folder")
     gray = cv2.cvtColor(_frames(rec, "color")[0], cv2.COLOR_BGR2GRAY)
     assert cv2.findChessboardCorners(gray, (7, 5), flags=FLAGS)[0]
@@ -82,4 +82,4 @@ def test_sidecar_and_board_size(tmp_path: Path, calib_dir: Path) -> None:
 
 def test_board_that_cannot_fit_is_an_error(tmp_path: Path) -> None:
     with pytest.raises(SynthError, match="board poses"):
-        write_calibration_recording(tmp_path, CalibrationParams(square_m=0.2, poses=2, scale=0.25), "folder")
+        write_calibration_recording(tmp_path, BoardRecordingParams(square_m=0.2, poses=2, scale=0.25), "folder")

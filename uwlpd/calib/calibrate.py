@@ -1,4 +1,11 @@
-"""``calibrate``: checkerboard views -> thermal-to-color affine (DESIGN.md, "Calibration")."""
+"""``calibrate``: checkerboard views -> the thermal-to-color map (DESIGN.md, "Calibration").
+
+Per view, both cameras are searched for the board (:mod:`uwlpd.calib.detect`); the lenses are
+taken from the recording's CameraInfo or a camera file, or estimated from the views; the
+corners are undistorted and the map fitted (:mod:`uwlpd.calib.fit`). Only color and thermal
+images are needed: depth, where every view has it and the boards stand at several depths,
+adds the parallax of the cameras' baseline.
+"""
 
 from __future__ import annotations
 
@@ -6,19 +13,37 @@ import datetime as dt
 import json
 import os
 import re
-from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+import warnings
+from collections.abc import Callable, Iterable, Mapping
+from typing import Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from uwlpd import __version__
-from uwlpd.calib.detect import find_corners, orient_like, thermal_to_u8, to_gray_u8
-from uwlpd.calib.fit import AffineFit, fit_frames
+from uwlpd.calib.detect import find_corners, find_thermal_corners, orient_like, to_gray_u8
+from uwlpd.calib.fit import MapFit, fit_frames, views_spread_px
+from uwlpd.calib.lens import estimate_lens
 from uwlpd.calib.sources import BoardFrame, board_frames
-from uwlpd.errors import CalibrationError
+from uwlpd.errors import CalibrationError, CalibrationWarning
 from uwlpd.meta.base import validate_model
-from uwlpd.meta.calibration import BoardSpec, CalibrationMeta
+from uwlpd.meta.calibration import (
+    MAPPINGS,
+    BoardSpec,
+    Calibration,
+    CalibrationMeta,
+    CalibrationReport,
+    LensMeta,
+    ModelResiduals,
+)
+from uwlpd.meta.geometry import Lens
+
+DISAGREEMENT_FACTOR = 3.0
+"""Views disagree when fits of single views put the board this many times further apart than a
+single view's median residual (and further than the limit)."""
+
+Camera = Literal["color", "thermal"]
+CAMERAS: tuple[Camera, Camera] = ("color", "thermal")
 
 
 class CalibrationParams(BaseModel):
@@ -29,11 +54,17 @@ class CalibrationParams(BaseModel):
     board: BoardSpec = Field(default_factory=BoardSpec, description="Inner corners of the board.")
     min_frames: int = Field(3, ge=1, description="Fewest views with the board in both cameras.")
     max_rmse_px: float = Field(
-        2.0, gt=0, description="A fit worse than this overall RMSE (px) is an error, not a warning."
+        2.0, gt=0, description="A fit worse than this overall RMSE, in thermal px, is an error, not a warning."
     )
     reject_factor: float = Field(3.0, gt=1, description="Frame outlier: RMSE > factor x median ...")
-    reject_floor_px: float = Field(1.0, ge=0, description="... and > this many px.")
+    reject_floor_px: float = Field(1.0, ge=0, description="... and > this many thermal px.")
     every: int = Field(1, ge=1, description="Use every n-th frame of a recording.")
+    mapping: Literal["affine", "homography"] = Field(
+        "affine", description="Mapping model ingest registers with: the paper's affine, or a homography."
+    )
+    estimate_lenses: tuple[Camera, ...] = Field(
+        (), description="Cameras whose intrinsics and distortion are estimated from the board views."
+    )
     parallax: bool = Field(
         True, description="Fit the parallax of the cameras' baseline too, where every view has depth at its "
         "corners and the boards' depths span at least min_depth_span_m."
@@ -43,88 +74,174 @@ class CalibrationParams(BaseModel):
     )
 
 
-@dataclass(frozen=True)
-class CalibrationResult:
-    """A calibration: metadata, the corresponding corners it used, and the fit."""
+def detect_view(frame: BoardFrame, board: BoardSpec) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """Corners of the board in a view's color and thermal images (``None`` where not found).
 
-    meta: CalibrationMeta
-    points_color: np.ndarray
-    points_thermal: np.ndarray
-    fit: AffineFit
-    frames_with_board: list[str]
-    frames_without_board: list[str]
-
-
-def detect_pair(frame: BoardFrame, board: BoardSpec) -> tuple[np.ndarray, np.ndarray] | None:
-    """Corners in both images of a view, thermal reordered to correspond, or ``None``.
-
-    The thermal image is normalized to 8 bits and inverted (a lit board's dark squares are
-    warm); if the board is not found that way, the uninverted image is tried.
+    Thermal is tried in both polarities. A view from a recording (``frame.thorough`` false) is
+    searched with the cheap detector first, and thoroughly only in a camera whose partner
+    found the board, so frames without a board cost little.
     """
-    color = find_corners(to_gray_u8(frame.color), board)
-    if color is None:
-        return None
-    for invert in (True, False):
-        thermal = find_corners(thermal_to_u8(frame.thermal, invert=invert), board)
-        if thermal is not None:
-            return orient_like(thermal, color, board), color
-    return None
+    color = find_corners(to_gray_u8(frame.color), board, thorough=frame.thorough)
+    thermal = find_thermal_corners(frame.thermal, board, thorough=frame.thorough or color is not None)
+    if color is None and thermal is not None and not frame.thorough:
+        color = find_corners(to_gray_u8(frame.color), board, thorough=True)
+    if color is not None and thermal is not None:
+        thermal = orient_like(thermal, color, board)
+    return color, thermal
 
 
 def calibrate(
     frames: Iterable[BoardFrame], params: CalibrationParams | None = None, *, calibration_id: str = "calibration",
-    source: str = "", progress: Callable[[], None] | None = None,
-) -> CalibrationResult:
-    """Fit the thermal -> color affine over every view where both cameras see the board.
+    source: str = "", lenses: Mapping[str, LensMeta] | None = None, progress: Callable[[], None] | None = None,
+) -> Calibration:
+    """Fit the thermal -> color map over every view where both cameras see the board.
+
+    Args:
+        lenses: ``{"color": ..., "thermal": ...}`` lenses given by the user (camera files);
+            a camera without one takes the recording's CameraInfo when it has distortion, or
+            is estimated when ``params.estimate_lenses`` names it, else has none.
 
     Raises:
-        CalibrationError: fewer than ``min_frames`` views with a board (naming them), or an
-            overall RMSE above ``max_rmse_px``.
+        CalibrationError: fewer than ``min_frames`` views with a board in both cameras (saying
+            how many views each camera found it in), views that disagree, or an overall RMSE
+            above ``max_rmse_px`` thermal px.
     """
     params = params or CalibrationParams()
-    found: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    inverse_depth: dict[str, np.ndarray | None] = {}
-    missing: list[str] = []
-    sizes: tuple[list[int], list[int]] | None = None
+    where = source or "calibration"
+    report = CalibrationReport()
+    corners: dict[Camera, dict[str, np.ndarray]] = {"color": {}, "thermal": {}}
+    depths: dict[str, np.ndarray | None] = {}
+    sizes: dict[Camera, tuple[int, int]] = {}
+    infos: dict[str, LensMeta] = {}
     for frame in frames:
-        sizes = sizes or (
-            [frame.color.shape[1], frame.color.shape[0]], [frame.thermal.shape[1], frame.thermal.shape[0]]
-        )
-        pair = detect_pair(frame, params.board)
-        if pair is None:
-            missing.append(frame.name)
-        else:
-            found[frame.name] = pair
-            inverse_depth[frame.name] = corner_inverse_depth(frame.depth, pair[1])
+        sizes = sizes or {"color": _size(frame.color), "thermal": _size(frame.thermal)}
+        infos = infos or _camera_info_lenses(frame)
+        report.views.append(frame.name)
+        found = detect_view(frame, params.board)
+        for camera, points in zip(CAMERAS, found, strict=True):
+            if points is not None:
+                corners[camera][frame.name] = points
+                (report.found_color if camera == "color" else report.found_thermal).append(frame.name)
+        if found[0] is not None and found[1] is not None:
+            depths[frame.name] = corner_inverse_depth(frame.depth, found[0])
         if progress is not None:
             progress()
-    if sizes is None:
-        raise CalibrationError(f"{source or 'calibration'}: no frames to calibrate from")
-    if len(found) < params.min_frames:
-        raise CalibrationError(
-            f"{source}: the {params.board.cols}x{params.board.rows} board was found in both cameras in "
-            f"{len(found)} of {len(found) + len(missing)} frames ({', '.join(found) or 'none'}); "
-            f"at least {params.min_frames} are needed"
-        )
-    depths = _parallax_depths(inverse_depth, params)
-    fit = fit_frames(found, reject_factor=params.reject_factor, reject_floor_px=params.reject_floor_px,
-                     inverse_depth=depths)
-    if not np.isfinite(fit.rmse_px) or fit.rmse_px > params.max_rmse_px:
-        raise CalibrationError(
-            f"{source}: the affine fit has RMSE {fit.rmse_px:.3f} px over {len(fit.used)} frames, above the "
-            f"limit of {params.max_rmse_px} px (max_rmse_px); check the board size and the frames"
-        )
-    meta = validate_model(CalibrationMeta, {
-        "calibration_id": calibration_id, "affine": fit.affine.tolist(), "rmse_px": fit.rmse_px,
-        "parallax_px_m": None if fit.map.parallax is None else fit.map.parallax.tolist(),
-        "reference_depth_m": fit.map.reference_depth_m,
+    if not sizes:
+        raise CalibrationError(f"{where}: no frames to calibrate from")
+    report.corners_color, report.corners_thermal = corners["color"], corners["thermal"]
+    both = report.found_both
+    if len(both) < params.min_frames:
+        raise CalibrationError(_not_found_message(where, params, report))
+    chosen = _lenses(params, {**infos, **(lenses or {})}, corners, sizes, report)
+    undistorted = {name: (_undistort(chosen.get("thermal"), corners["thermal"][name]),
+                          _undistort(chosen.get("color"), corners["color"][name])) for name in both}
+    inverse_depth = _parallax_depths({n: depths[n] for n in both}, params)
+    fits = {m: fit_frames(undistorted, mapping=m, reject_factor=params.reject_factor,
+                          reject_floor_px=params.reject_floor_px, inverse_depth=inverse_depth) for m in MAPPINGS}
+    fit = fits[params.mapping]
+    if not np.isfinite(fit.rmse_thermal_px) or fit.rmse_thermal_px > params.max_rmse_px:
+        raise CalibrationError(_poor_fit_message(where, params, fit, {n: undistorted[n] for n in fit.used}))
+    report.used, report.rejected = fit.used, fit.rejected
+    for message in report.warnings:
+        warnings.warn(f"{where}: {message}", CalibrationWarning, stacklevel=2)
+    meta = _meta(params, fit, fits, chosen, sizes, calibration_id, source)
+    pt = np.concatenate([corners["thermal"][n] for n in fit.used]).astype(np.float32)
+    pc = np.concatenate([corners["color"][n] for n in fit.used]).astype(np.float32)
+    return Calibration(meta, pc, pt, report)
+
+
+def _size(image: np.ndarray) -> tuple[int, int]:
+    return int(image.shape[1]), int(image.shape[0])
+
+
+def _camera_info_lenses(frame: BoardFrame) -> dict[str, LensMeta]:
+    """Lenses of a recording's CameraInfo messages, where they have distortion."""
+    out = {}
+    for camera, model in (("color", frame.color_camera), ("thermal", frame.thermal_camera)):
+        if model is not None and any(model.distortion):
+            out[camera] = LensMeta(**model.model_dump(), source="camera_info")
+    return out
+
+
+def _lenses(params: CalibrationParams, given: Mapping[str, LensMeta], corners: Mapping[Camera, dict[str, np.ndarray]],
+            sizes: Mapping[Camera, tuple[int, int]], report: CalibrationReport) -> dict[str, LensMeta]:
+    chosen = dict(given)
+    for camera in params.estimate_lenses:
+        views = list(corners[camera].values())
+        lens, notes = estimate_lens(views, params.board, sizes[camera], camera)
+        chosen[camera] = lens
+        report.warnings += notes
+    for camera, lens in chosen.items():
+        if (lens.width, lens.height) != sizes[camera]:  # type: ignore[index]
+            raise CalibrationError(
+                f"the {camera} lens ({lens.source}) is for {lens.width}x{lens.height} images, the views are "
+                f"{sizes[camera][0]}x{sizes[camera][1]}"  # type: ignore[index]
+            )
+    return chosen
+
+
+def _undistort(lens: LensMeta | None, points: np.ndarray) -> np.ndarray:
+    return np.asarray(points, np.float64) if lens is None else Lens.from_model(lens).undistort(points)
+
+
+def _not_found_message(where: str, params: CalibrationParams, report: CalibrationReport) -> str:
+    n = len(report.views)
+    board = f"{params.board.cols}x{params.board.rows}"
+    parts = []
+    for camera, found in (("color", report.found_color), ("thermal", report.found_thermal)):
+        missed = [v for v in report.views if v not in set(found)]
+        detail = f" (not in {_names(missed)})" if missed and len(found) else ""
+        parts.append(f"{camera} in {len(found)} of {n} views{detail}")
+    both = report.found_both
+    return (
+        f"{where}: the {board} board was found in {' and '.join(parts)}; in both cameras in {len(both)} of {n} "
+        f"views ({_names(both) or 'none'}); at least {params.min_frames} are needed. Check --board (inner corners, "
+        "COLSxROWS) and that the board is heated so that the thermal camera sees it"
+    )
+
+
+def _names(names: list[str], limit: int = 8) -> str:
+    return ", ".join(names[:limit]) + (f", ... ({len(names)} in all)" if len(names) > limit else "")
+
+
+def _poor_fit_message(where: str, params: CalibrationParams, fit: MapFit,
+                      views: Mapping[str, tuple[np.ndarray, np.ndarray]]) -> str:
+    head = (f"{where}: the {params.mapping} fit has RMSE {fit.rmse_thermal_px:.2f} thermal px "
+            f"({fit.rmse_px:.2f} color px) over {len(fit.used)} views, above the limit of {params.max_rmse_px} "
+            "thermal px (--max-rmse)")
+    alone = {n: fit_frames({n: v}, mapping=params.mapping).rmse_thermal_px for n, v in views.items()}
+    spread, a, b = views_spread_px(views, params.mapping) if len(views) > 1 else (0.0, "", "")
+    if spread > max(params.max_rmse_px, DISAGREEMENT_FACTOR * float(np.median(list(alone.values())))):
+        return (f"{head}. The views disagree: fitted alone, each view fits to {min(alone.values()):.2f}-"
+                f"{max(alone.values()):.2f} thermal px, but views {a} and {b} put the board {spread:.1f} thermal px "
+                "apart. Boards at different depths need depth images (for the parallax) or must be calibrated at "
+                "one depth; unsynchronised cameras need views held still")
+    worst = max(alone, key=lambda n: alone[n])
+    return (f"{head}; fitted alone the views fit to {min(alone.values()):.2f}-{alone[worst]:.2f} thermal px "
+            f"(worst {worst}). Check the board size, the lens (--estimate-lens, --thermal-camera) and the mapping "
+            "(--mapping homography)")
+
+
+def _meta(params: CalibrationParams, fit: MapFit, fits: Mapping[str, MapFit], lenses: Mapping[str, LensMeta],
+          sizes: Mapping[Camera, tuple[int, int]], calibration_id: str, source: str) -> CalibrationMeta:
+    def residuals(f: MapFit) -> dict[str, object]:
+        return {"rmse_px": f.rmse_px, "rmse_thermal_px": f.rmse_thermal_px,
+                "frame_rmse_px": dict(f.frame_rmse_px), "frame_rmse_thermal_px": dict(f.frame_rmse_thermal_px)}
+
+    thermal_map = fit.map
+    return validate_model(CalibrationMeta, {
+        "calibration_id": calibration_id, "affine": thermal_map.affine.tolist(), "mapping": params.mapping,
+        "homography": None if thermal_map.homography is None else thermal_map.homography.tolist(),
+        "thermal_lens": lenses.get("thermal"), "color_lens": lenses.get("color"),
+        "rmse_px": fit.rmse_px, "rmse_thermal_px": fit.rmse_thermal_px,
+        "models": {m: ModelResiduals.model_validate(residuals(f)) for m, f in fits.items()},
+        "parallax_px_m": None if thermal_map.parallax is None else thermal_map.parallax.tolist(),
+        "reference_depth_m": thermal_map.reference_depth_m,
         "frame_rmse_px": fit.frame_rmse_px, "frames_used": fit.used, "frames_rejected": fit.rejected,
-        "board": params.board.model_dump(), "color_size": sizes[0], "thermal_size": sizes[1], "source": source,
-        "uwlpd_version": __version__, "created": dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "board": params.board.model_dump(), "color_size": list(sizes["color"]),
+        "thermal_size": list(sizes["thermal"]), "source": source, "uwlpd_version": __version__,
+        "created": dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
     }, "CalibrationMeta")
-    pt = np.concatenate([found[n][0] for n in fit.used]).astype(np.float32)
-    pc = np.concatenate([found[n][1] for n in fit.used]).astype(np.float32)
-    return CalibrationResult(meta, pc, pt, fit, list(found), missing)
 
 
 def corner_inverse_depth(depth_mm: np.ndarray | None, corners: np.ndarray, radius: int = 2) -> np.ndarray | None:
@@ -160,28 +277,47 @@ def calibration_id_for(path: str) -> str:
     return cleaned[:128]
 
 
-def calibrate_path(path: str, params: CalibrationParams | None = None,
-                   progress: Callable[[], None] | None = None) -> CalibrationResult:
-    """Calibrate from a board recording or a folder of image pairs."""
+def calibrate_path(path: str, params: CalibrationParams | None = None, *,
+                   topics: Mapping[str, str | None] | None = None, lenses: Mapping[str, LensMeta] | None = None,
+                   progress: Callable[[], None] | None = None) -> Calibration:
+    """Calibrate from a board recording or a folder of image pairs.
+
+    Args:
+        topics: ``{"color": ..., "thermal": ..., "depth": ...}`` topic overrides for a recording.
+        lenses: lenses given by the user, by camera.
+    """
     params = params or CalibrationParams()
-    return calibrate(board_frames(path, params.every), params, calibration_id=calibration_id_for(path),
-                     source=os.path.basename(os.path.normpath(path)), progress=progress)
+    return calibrate(board_frames(path, params.every, topics), params, calibration_id=calibration_id_for(path),
+                     source=os.path.basename(os.path.normpath(path)), lenses=lenses, progress=progress)
 
 
-def save_calibration(result: CalibrationResult, path: str) -> list[str]:
-    """Write ``path`` (CalibrationMeta JSON) and ``<stem>.points.npz`` (the corners) atomically."""
+def save_calibration(calibration: Calibration, path: str) -> list[str]:
+    """Write ``path`` (CalibrationMeta JSON) and ``<stem>.points.npz`` (the corners) atomically,
+    creating missing folders."""
+    folder = os.path.dirname(os.path.abspath(path))
+    try:
+        os.makedirs(folder, exist_ok=True)
+    except OSError as exc:
+        raise CalibrationError(f"{path}: cannot create the folder {folder} ({exc.strerror})") from None
     stem = os.path.splitext(path)[0]
     points = f"{stem}.points.npz"
     tmp_json, tmp_npz = f"{path}.partial", f"{stem}.points.partial.npz"
-    with open(tmp_json, "w", encoding="utf-8") as fh:
-        json.dump(result.meta.model_dump(mode="json"), fh, indent=2)
-    np.savez(tmp_npz, points_color=result.points_color, points_thermal=result.points_thermal)
-    os.replace(tmp_npz, points)
-    os.replace(tmp_json, path)
+    try:
+        with open(tmp_json, "w", encoding="utf-8") as fh:
+            json.dump(calibration.meta.model_dump(mode="json"), fh, indent=2)
+        if calibration.points_color is not None and calibration.points_thermal is not None:
+            np.savez(tmp_npz, points_color=calibration.points_color, points_thermal=calibration.points_thermal)
+            os.replace(tmp_npz, points)
+        os.replace(tmp_json, path)
+    except OSError as exc:
+        for leftover in (tmp_json, tmp_npz):
+            if os.path.exists(leftover):
+                os.remove(leftover)
+        raise CalibrationError(f"{path}: cannot write the calibration ({exc.strerror})") from None
     return [path, points]
 
 
-def load_calibration(path: str) -> tuple[CalibrationMeta, np.ndarray | None, np.ndarray | None]:
+def load_calibration(path: str) -> Calibration:
     """Read a calibration JSON (and its ``.points.npz`` when present)."""
     try:
         with open(path, encoding="utf-8") as fh:
@@ -192,5 +328,5 @@ def load_calibration(path: str) -> tuple[CalibrationMeta, np.ndarray | None, np.
     points = f"{os.path.splitext(path)[0]}.points.npz"
     if os.path.isfile(points):
         with np.load(points) as npz:
-            return meta, npz["points_color"], npz["points_thermal"]
-    return meta, None, None
+            return Calibration(meta, npz["points_color"], npz["points_thermal"])
+    return Calibration(meta)

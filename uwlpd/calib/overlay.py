@@ -1,49 +1,127 @@
-"""A calibration to look at: thermal edges registered over the color image."""
+"""Pictures of a calibration: the overlay (thermal edges registered over color) and the detection
+sheet (every view, corners drawn, misses marked, per-view residual)."""
 
 from __future__ import annotations
+
+from collections.abc import Mapping
 
 import cv2
 import numpy as np
 
-from uwlpd.calib.calibrate import CalibrationResult
 from uwlpd.calib.detect import thermal_to_u8, to_gray_u8
-from uwlpd.calib.fit import apply_affine
 from uwlpd.calib.register import register
-from uwlpd.calib.sources import board_frames
+from uwlpd.calib.sources import BoardFrame, board_frames
+from uwlpd.meta.calibration import Calibration
+from uwlpd.meta.geometry import ThermalMap
 from uwlpd.show import write_png
 
+TILE_PX = 360
+"""Longer side of each image on the detection sheet, px."""
+_GREEN, _RED, _AMBER, _WHITE = (40, 220, 40), (235, 50, 50), (240, 170, 30), (255, 255, 255)
 
-def overlay_image(color: np.ndarray, thermal: np.ndarray, affine: np.ndarray,
+
+def overlay_image(color: np.ndarray, thermal: np.ndarray, thermal_map: ThermalMap | np.ndarray,
                   corners_color: np.ndarray | None = None, corners_thermal: np.ndarray | None = None) -> np.ndarray:
     """(H, W, 3) uint8 RGB: dimmed color, registered thermal edges in red, corners marked.
 
     Color corners are green circles, mapped thermal corners red crosses: they coincide when the
     calibration is right.
     """
+    mapping = thermal_map if isinstance(thermal_map, ThermalMap) else ThermalMap(np.asarray(thermal_map, np.float64))
     gray = to_gray_u8(color)
     base = cv2.cvtColor(gray // 2 + 64, cv2.COLOR_GRAY2RGB)
-    warped = register(thermal_to_u8(thermal, invert=False).astype(np.float32), affine, (gray.shape[1], gray.shape[0]))
-    edges = cv2.Canny(np.clip(warped, 0, 255).astype(np.uint8), 40, 120).astype(bool)
-    base[edges] = (255, 40, 40)
+    # edges found at the thermal camera's own resolution, then registered: sharp at any color size
+    thermal_edges = cv2.Canny(cv2.GaussianBlur(thermal_to_u8(thermal, invert=False), (0, 0), 1.0), 30, 90)
+    warped = register(thermal_edges.astype(np.float32), mapping, (gray.shape[1], gray.shape[0]))
+    thick = max(1, round(max(gray.shape) / 900))
+    edges = warped > 40.0
+    if thick > 1:
+        edges = cv2.dilate(edges.view(np.uint8), np.ones((thick, thick), np.uint8)).astype(bool)
+    base[edges] = _RED
+    radius = max(4, 4 * thick)
     if corners_color is not None:
         for x, y in corners_color:
-            cv2.circle(base, (round(float(x)), round(float(y))), 4, (40, 255, 40), 1, cv2.LINE_AA)
+            cv2.circle(base, (round(float(x)), round(float(y))), radius, _GREEN, thick, cv2.LINE_AA)
     if corners_thermal is not None:
-        for x, y in apply_affine(affine, corners_thermal):
-            cv2.drawMarker(base, (round(float(x)), round(float(y))), (255, 60, 60), cv2.MARKER_CROSS, 7, 1)
+        for x, y in mapping.to_color(corners_thermal):
+            cv2.drawMarker(base, (round(float(x)), round(float(y))), (255, 60, 60), cv2.MARKER_CROSS,
+                           2 * radius - 1, thick)
     return base
 
 
-def write_overlay(source: str, result: CalibrationResult, path: str, every: int = 1) -> None:
-    """Overlay PNG of the used frame with the median RMSE."""
-    used = sorted(result.fit.used, key=lambda n: result.fit.frame_rmse_px[n])
-    pick = used[len(used) // 2]
-    per_frame = len(result.points_color) // max(len(result.fit.used), 1)
-    k = result.fit.used.index(pick)
-    for frame in board_frames(source, every):
+def write_pictures(source: str, calibration: Calibration, overlay_path: str, sheet_path: str | None = None,
+                   every: int = 1, topics: Mapping[str, str | None] | None = None) -> None:
+    """Write the overlay of the used view with the median residual and, if asked, the detection
+    sheet, reading the views of ``source`` once more."""
+    meta, report = calibration.meta, calibration.report
+    residuals = meta.models[meta.mapping].frame_rmse_thermal_px if meta.mapping in meta.models else {}
+    used = sorted(meta.frames_used, key=lambda n: residuals.get(n, meta.frame_rmse_px.get(n, 0.0)))
+    pick = used[len(used) // 2] if used else None
+    tiles = []
+    for frame in board_frames(source, every, topics):
         if frame.name == pick:
-            image = overlay_image(frame.color, frame.thermal, np.asarray(result.meta.affine),
-                                  result.points_color[k * per_frame:(k + 1) * per_frame],
-                                  result.points_thermal[k * per_frame:(k + 1) * per_frame])
-            write_png(path, image)
-            return
+            pt, pc = calibration.view_points(pick)
+            write_png(overlay_path, overlay_image(frame.color, frame.thermal, calibration.map, pc, pt))
+        if sheet_path is not None and report is not None:
+            tiles.append(_tile(frame, calibration, residuals))
+    if sheet_path is not None and tiles:
+        write_png(sheet_path, _grid(tiles))
+
+
+def _thumb(image: np.ndarray, thermal: bool) -> tuple[np.ndarray, float]:
+    gray = thermal_to_u8(image, invert=False) if thermal else to_gray_u8(image)
+    scale = TILE_PX / max(gray.shape)
+    small = cv2.resize(gray, (round(gray.shape[1] * scale), round(gray.shape[0] * scale)), interpolation=cv2.INTER_AREA)
+    rgb = cv2.applyColorMap(small, cv2.COLORMAP_INFERNO)[..., ::-1] if thermal else cv2.cvtColor(small, cv2.COLOR_GRAY2RGB)
+    return np.ascontiguousarray(rgb), scale
+
+
+def _draw(image: np.ndarray, corners: np.ndarray | None, scale: float) -> None:
+    """Corners as a polyline from the first (a circle) so the order shows, or a cross when missed."""
+    h, w = image.shape[:2]
+    if corners is None:
+        cv2.line(image, (0, 0), (w - 1, h - 1), _RED, 3, cv2.LINE_AA)
+        cv2.line(image, (w - 1, 0), (0, h - 1), _RED, 3, cv2.LINE_AA)
+        cv2.putText(image, "no board", (w // 2 - 52, h // 2 + 8), cv2.FONT_HERSHEY_SIMPLEX, 0.8, _WHITE, 2, cv2.LINE_AA)
+        return
+    pts = np.rint((np.asarray(corners) + 0.5) * scale - 0.5).astype(np.int32)
+    cv2.polylines(image, [pts.reshape(-1, 1, 2)], False, _GREEN, 1, cv2.LINE_AA)
+    for x, y in pts:
+        cv2.circle(image, (int(x), int(y)), 2, _GREEN, -1, cv2.LINE_AA)
+    cv2.circle(image, (int(pts[0][0]), int(pts[0][1])), 6, _AMBER, 2, cv2.LINE_AA)
+
+
+def _tile(frame: BoardFrame, calibration: Calibration, residuals: Mapping[str, float]) -> np.ndarray:
+    report = calibration.report
+    assert report is not None
+    name = frame.name
+    color, sc = _thumb(frame.color, thermal=False)
+    thermal, st = _thumb(frame.thermal, thermal=True)
+    _draw(color, report.corners_color.get(name), sc)
+    _draw(thermal, report.corners_thermal.get(name), st)
+    height = max(color.shape[0], thermal.shape[0])
+    pad = [np.pad(im, ((0, height - im.shape[0]), (0, 4), (0, 0))) for im in (color, thermal)]
+    body = np.concatenate(pad, axis=1)
+    if name in calibration.meta.frames_used:
+        status, tint = f"used, {residuals.get(name, float('nan')):.2f} thermal px", _GREEN
+    elif name in report.rejected:
+        status, tint = f"rejected, {residuals.get(name, float('nan')):.2f} thermal px", _AMBER
+    else:
+        seen = [c for c, found in (("color", report.found_color), ("thermal", report.found_thermal)) if name in found]
+        status, tint = ("board in " + seen[0] + " only" if seen else "no board in either camera"), _RED
+    caption = np.full((30, body.shape[1], 3), 32, np.uint8)
+    cv2.putText(caption, f"{name}: {status}", (6, 21), cv2.FONT_HERSHEY_SIMPLEX, 0.55, tint, 1, cv2.LINE_AA)
+    return np.concatenate([caption, body], axis=0)
+
+
+def _grid(tiles: list[np.ndarray], columns: int = 3) -> np.ndarray:
+    h = max(t.shape[0] for t in tiles)
+    w = max(t.shape[1] for t in tiles)
+    cols = min(columns, len(tiles))
+    rows = -(-len(tiles) // cols)
+    sheet = np.full((rows * (h + 8) + 8, cols * (w + 8) + 8, 3), 16, np.uint8)
+    for i, tile in enumerate(tiles):
+        r, c = divmod(i, cols)
+        y, x = 8 + r * (h + 8), 8 + c * (w + 8)
+        sheet[y:y + tile.shape[0], x:x + tile.shape[1]] = tile
+    return sheet

@@ -1,36 +1,54 @@
-"""Registering thermal frames into color pixels: with the calibration's affine, and with each
-pixel's depth where the calibration measured the parallax."""
+"""Registering thermal frames into color pixels: with the calibration's map (an affine of raw
+pixels takes ``cv2.warpAffine``; a homography or a lens model a precomputed ``cv2.remap`` grid),
+and with each pixel's depth where the calibration measured the parallax."""
 
 from __future__ import annotations
 
 import cv2
 import numpy as np
 
-from uwlpd.calib.fit import ThermalMap
+from uwlpd.meta.geometry import ThermalMap
 from uwlpd.recordings.sync import Reindexed
 
+MapLike = ThermalMap | np.ndarray
+"""A calibration's :class:`ThermalMap`, or a plain 2x3 affine."""
 
-def valid_mask(affine: np.ndarray, thermal_size: tuple[int, int], color_size: tuple[int, int]) -> np.ndarray:
-    """(H, W) bool: color pixels the thermal camera sees under ``affine``.
+
+def _as_map(thermal_map: MapLike) -> ThermalMap:
+    return thermal_map if isinstance(thermal_map, ThermalMap) else ThermalMap(np.asarray(thermal_map, np.float64))
+
+
+def valid_mask(thermal_map: MapLike, thermal_size: tuple[int, int], color_size: tuple[int, int]) -> np.ndarray:
+    """(H, W) bool: color pixels the thermal camera sees under the map.
 
     A pixel is valid when its whole bilinear footprint lies inside the thermal image, so no
     valid pixel mixes in values from outside the view.
 
     Args:
-        affine: 2x3 thermal -> color. thermal_size, color_size: (width, height), px.
+        thermal_map: thermal -> color. thermal_size, color_size: (width, height), px.
     """
     ones = np.ones((thermal_size[1], thermal_size[0]), np.float32)
-    warped = cv2.warpAffine(ones, np.asarray(affine, np.float64), color_size, flags=cv2.INTER_LINEAR,
-                            borderMode=cv2.BORDER_CONSTANT, borderValue=0.0)
-    return warped >= np.float32(0.999)
+    out = np.empty((color_size[1], color_size[0]), np.float32)
+    _warp(ones, _as_map(thermal_map), out, cv2.BORDER_CONSTANT)
+    return out >= np.float32(0.999)
 
 
-def register(frames: np.ndarray | Reindexed, affine: np.ndarray, color_size: tuple[int, int]) -> np.ndarray:
+def _warp(frame: np.ndarray, thermal_map: ThermalMap, out: np.ndarray, border: int) -> None:
+    height, width = out.shape
+    if thermal_map.is_affine:
+        cv2.warpAffine(frame, thermal_map.affine, (width, height), dst=out, flags=cv2.INTER_LINEAR,
+                       borderMode=border, borderValue=0.0)
+    else:
+        map_x, map_y = thermal_map.sample_grid((width, height))
+        cv2.remap(frame, map_x, map_y, cv2.INTER_LINEAR, dst=out, borderMode=border, borderValue=0.0)
+
+
+def register(frames: np.ndarray | Reindexed, thermal_map: MapLike, color_size: tuple[int, int]) -> np.ndarray:
     """Warp thermal frames into color pixels, bilinear.
 
     Args:
         frames: (T, h, w) or (h, w) thermal values: uint16 counts or float deg C.
-        affine: 2x3 thermal -> color. color_size: (width, height) of the color image.
+        thermal_map: thermal -> color. color_size: (width, height) of the color image.
 
     Returns:
         (T, H, W) or (H, W), uint16 for uint16 input (rounded) and float32 otherwise; outside
@@ -41,16 +59,15 @@ def register(frames: np.ndarray | Reindexed, affine: np.ndarray, color_size: tup
     stack = frames[None] if single else frames
     dtype = np.uint16 if stack.dtype == np.uint16 else np.float32
     out = np.empty((len(stack), color_size[1], color_size[0]), dtype)
+    mapping = _as_map(thermal_map)
     for i, frame in enumerate(stack):
-        register_into(frame, affine, out[i])
+        register_into(frame, mapping, out[i])
     return out[0] if single else out
 
 
-def register_into(frame: np.ndarray, affine: np.ndarray, out: np.ndarray) -> None:
+def register_into(frame: np.ndarray, thermal_map: MapLike, out: np.ndarray) -> None:
     """Warp one thermal frame into ``out`` ((H, W) uint16 or float32, the color image's size)."""
-    height, width = out.shape
-    cv2.warpAffine(np.asarray(frame).astype(out.dtype, copy=False), np.asarray(affine, np.float64), (width, height),
-                   dst=out, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    _warp(np.asarray(frame).astype(out.dtype, copy=False), _as_map(thermal_map), out, cv2.BORDER_REPLICATE)
 
 
 OCCLUSION_M = 0.02
@@ -79,8 +96,6 @@ class BoxRegistration:
         if thermal_map.parallax is None or thermal_map.reference_depth_m is None:
             raise ValueError("BoxRegistration needs a calibration with its parallax")
         x0, y0, x1, y1 = box
-        inverse = cv2.invertAffineTransform(np.asarray(thermal_map.affine, np.float64))
-        step = (-inverse[:, :2] @ thermal_map.parallax).astype(np.float32)  # thermal px per 1/m
         u = np.arange(x0, x1, dtype=np.float32)[None, :]
         v = np.arange(y0, y1, dtype=np.float32)[:, None]
         self.reference_depth_m = np.float32(thermal_map.reference_depth_m)
@@ -89,8 +104,15 @@ class BoxRegistration:
         with np.errstate(divide="ignore"):
             w = np.where(self.read, np.float32(1.0) / self.z - np.float32(1.0) / self.reference_depth_m, 0)
         w = w.astype(np.float32)
-        map_x = np.float32(inverse[0, 0]) * u + np.float32(inverse[0, 1]) * v + np.float32(inverse[0, 2]) + step[0] * w
-        map_y = np.float32(inverse[1, 0]) * u + np.float32(inverse[1, 1]) * v + np.float32(inverse[1, 2]) + step[1] * w
+        if thermal_map.is_affine:  # the map in closed form, float32
+            inverse = cv2.invertAffineTransform(np.asarray(thermal_map.affine, np.float64))
+            step = (-inverse[:, :2] @ thermal_map.parallax).astype(np.float32)  # thermal px per 1/m
+            map_x = (np.float32(inverse[0, 0]) * u + np.float32(inverse[0, 1]) * v + np.float32(inverse[0, 2])
+                     + step[0] * w)
+            map_y = (np.float32(inverse[1, 0]) * u + np.float32(inverse[1, 1]) * v + np.float32(inverse[1, 2])
+                     + step[1] * w)
+        else:
+            map_x, map_y = thermal_map.sample_points(u, v, w + np.float32(1.0) / self.reference_depth_m)
         self.values: np.ndarray = cv2.remap(frame, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         self._ix = np.clip(np.rint(map_x).astype(np.intp), 0, frame.shape[1] - 1)
         self._iy = np.clip(np.rint(map_y).astype(np.intp), 0, frame.shape[0] - 1)

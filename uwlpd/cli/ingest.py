@@ -1,4 +1,4 @@
-"""Conversion commands: ``calibrate``, ``ingest``, ``show``."""
+"""Conversion commands: ``ingest``, ``show``."""
 
 from __future__ import annotations
 
@@ -7,51 +7,6 @@ from tqdm import tqdm
 
 from uwlpd.cli.common import UserError, handle_errors
 from uwlpd.errors import IngestError
-
-
-@click.command("calibrate")
-@click.argument("source", type=click.Path(exists=True))
-@click.option("-o", "--output", default="calib.json", show_default=True, type=click.Path(dir_okay=False),
-              help="CalibrationMeta JSON to write (corners go to <stem>.points.npz beside it).")
-@click.option("--board", default="9x6", show_default=True, help="Inner corners, COLSxROWS.")
-@click.option("--max-rmse", type=float, default=2.0, show_default=True, help="Refuse a fit worse than this, px.")
-@click.option("--min-frames", type=int, default=3, show_default=True, help="Fewest views with the board.")
-@click.option("--every", type=int, default=1, show_default=True, help="Use every n-th frame of a recording.")
-@click.option("--no-parallax", is_flag=True, help="Fit the affine alone, even where the views have depth.")
-@click.option("--overlay", type=click.Path(dir_okay=False), default=None,
-              help="Overlay PNG (thermal edges over color); default <stem>.overlay.png.")
-@handle_errors
-def calibrate(source: str, output: str, board: str, max_rmse: float, min_frames: int, every: int,
-              no_parallax: bool, overlay: str | None) -> None:
-    """Fit the thermal-to-color affine from a board recording or a folder of image pairs."""
-    import os
-
-    from uwlpd.calib.calibrate import CalibrationParams, calibrate_path, save_calibration
-    from uwlpd.calib.overlay import write_overlay
-    from uwlpd.meta.calibration import BoardSpec
-
-    try:
-        cols, rows = (int(v) for v in board.lower().split("x"))
-        spec = BoardSpec(cols=cols, rows=rows)
-    except ValueError:
-        raise UserError(f"--board {board!r}: expected COLSxROWS inner corners, e.g. 9x6") from None
-    params = CalibrationParams(board=spec, max_rmse_px=max_rmse, min_frames=min_frames, every=every,
-                               parallax=not no_parallax)
-    with tqdm(desc="calibrate", unit="frame", disable=None) as bar:
-        result = calibrate_path(source, params, progress=bar.update)
-    written = save_calibration(result, output)
-    image = overlay or f"{os.path.splitext(output)[0]}.overlay.png"
-    write_overlay(source, result, image, every=every)
-    click.echo(f"board found in {len(result.frames_with_board)} frames, used {len(result.fit.used)} "
-               f"(rejected {len(result.fit.rejected)}); RMSE {result.meta.rmse_px:.3f} px")
-    meta = result.meta
-    if meta.parallax_px_m is not None and meta.reference_depth_m is not None:
-        sx, sy = meta.parallax_px_m
-        click.echo(f"parallax ({sx:.2f}, {sy:.2f}) px m, affine exact at {meta.reference_depth_m:.3f} m: "
-                   "ingest registers each pixel at its own depth")
-    else:
-        click.echo("no parallax: the boards lack depth or stand at one depth; the affine holds at that depth only")
-    click.echo("wrote " + ", ".join([*written, image]))
 
 
 @click.command("ingest")
@@ -112,5 +67,5 @@ def show(dataset: str, trial_id: str, frame: int, output: str | None) -> None:
 
 def register(group: click.Group) -> None:
     """Add the commands to the CLI."""
-    for command in (calibrate, ingest, show):
+    for command in (ingest, show):
         group.add_command(command)

@@ -11,6 +11,7 @@ from uwlpd import __version__
 # Command modules, each exposing ``register(group)``. Kept as a plain list so adding a command
 # group is one line here and one module beside this file.
 COMMAND_MODULES = [
+    "uwlpd.cli.calibrate",
     "uwlpd.cli.dataset",
     "uwlpd.cli.demo",
     "uwlpd.cli.ingest",

@@ -140,14 +140,14 @@ def calibration(
 ) -> None:
     """Write a checkerboard calibration recording under OUT."""
     from uwlpd.meta import BoardSpec
-    from uwlpd.synth import CalibrationParams, write_calibration_recording
+    from uwlpd.synth import BoardRecordingParams, write_calibration_recording
 
     try:
         cols, rows = (int(v) for v in board.lower().split("x"))
     except ValueError:
         raise UserError(f"--board {board!r} is not COLSxROWS, e.g. 9x6") from None
     params = _validated(
-        lambda: CalibrationParams(
+        lambda: BoardRecordingParams(
             recording_id=recording_id,
             board=BoardSpec(cols=cols, rows=rows),
             square_m=square_m,

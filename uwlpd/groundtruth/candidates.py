@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from uwlpd.calib.register import register_into
+from uwlpd.calib.register import MapLike, register_into
 from uwlpd.groundtruth import normalize as norm
 from uwlpd.groundtruth.params import GroundTruthParams
 from uwlpd.recordings.sync import Frames
@@ -34,12 +34,12 @@ class Candidates:
     cut: np.ndarray
 
 
-def liquid_candidates(thermal: Frames, affine: np.ndarray, valid: np.ndarray, params: GroundTruthParams, *,
+def liquid_candidates(thermal: Frames, thermal_map: MapLike, valid: np.ndarray, params: GroundTruthParams, *,
                       to_celsius: tuple[float, float], onset_frame: int | None = None) -> Candidates:
     """Register, normalize and threshold every frame (steps 1-3 of docs/pipeline.md).
 
     Args:
-        thermal: (T, h, w) thermal values. affine: 2x3 thermal -> color. valid: (H, W) bool.
+        thermal: (T, h, w) thermal values. thermal_map: thermal -> color. valid: (H, W) bool.
         to_celsius: ``(scale_factor, add_offset)`` of the values, for the onset temperature.
         onset_frame: the onset given by the recording, overriding detection.
     """
@@ -59,7 +59,7 @@ def liquid_candidates(thermal: Frames, affine: np.ndarray, valid: np.ndarray, pa
 
     waiting = []
     for t in range(n):
-        register_into(thermal[t], affine, buffer)
+        register_into(thermal[t], thermal_map, buffer)
         mins[t], maxs[t], _, _ = cv2.minMaxLoc(buffer, mask)
         if onset is None and maxs[t] * scale + offset > params.onset_c:
             onset = t
@@ -69,6 +69,6 @@ def liquid_candidates(thermal: Frames, affine: np.ndarray, valid: np.ndarray, pa
             threshold(t, mins[t], maxs[t])
     if params.use_onset and onset is not None and onset < n:
         for t in waiting:  # before the onset: the onset frame's range
-            register_into(thermal[t], affine, buffer)
+            register_into(thermal[t], thermal_map, buffer)
             threshold(t, mins[onset], maxs[onset])
     return Candidates(liquid, onset, cut)

@@ -8,9 +8,9 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from uwlpd.calib.fit import ThermalMap
 from uwlpd.calib.register import BoxRegistration, parallax_reach_px
 from uwlpd.groundtruth import normalize as norm
+from uwlpd.meta.geometry import ThermalMap
 from uwlpd.recordings.sync import Frames
 
 

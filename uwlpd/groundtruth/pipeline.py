@@ -7,7 +7,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from uwlpd.calib.fit import ThermalMap
 from uwlpd.calib.register import valid_mask
 from uwlpd.errors import GroundTruthError
 from uwlpd.groundtruth.candidates import liquid_candidates
@@ -15,6 +14,7 @@ from uwlpd.groundtruth.depth_filter import depth_filter
 from uwlpd.groundtruth.parallax import register_at_depth
 from uwlpd.groundtruth.params import GroundTruthParams
 from uwlpd.groundtruth.table import PlaneFit, drop_table, find_target, fit_table_plane, median_depth
+from uwlpd.meta.geometry import ThermalMap
 from uwlpd.meta.trial import CameraModel
 from uwlpd.recordings.sync import Frames
 from uwlpd.store.layout import THERMAL_ADD_OFFSET, THERMAL_SCALE_FACTOR
@@ -84,11 +84,10 @@ def ground_truth(inputs: GroundTruthInputs, params: GroundTruthParams | None = N
     lap = _Laps()
     depth = inputs.depth_mm
     size = (depth.shape[2], depth.shape[1])
-    affine = inputs.thermal_map.affine
-    valid = valid_mask(affine, (inputs.thermal.shape[2], inputs.thermal.shape[1]), size)
+    valid = valid_mask(inputs.thermal_map, (inputs.thermal.shape[2], inputs.thermal.shape[1]), size)
     if not valid.any():
         raise GroundTruthError(f"{where}: the calibration maps no thermal pixel into the color image")
-    found = liquid_candidates(inputs.thermal, affine, valid, params,
+    found = liquid_candidates(inputs.thermal, inputs.thermal_map, valid, params,
                               to_celsius=(inputs.scale_factor, inputs.add_offset), onset_frame=inputs.onset_frame)
     liquid, onset = found.liquid, found.onset
     lap("register+normalize+threshold")

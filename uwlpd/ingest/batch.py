@@ -124,7 +124,8 @@ def ingest(
     """
     options = options or IngestOptions()
     paths = [os.fspath(p) for p in recordings]
-    meta, points_color, points_thermal = load_calibration(calibration_path)
+    loaded = load_calibration(calibration_path)
+    meta, points_color, points_thermal = loaded.meta, loaded.points_color, loaded.points_thermal
     kind = options.format or detect_format(dataset_url, for_create=True)
     if kind == "hdf5":
         return _ingest_via_zarr(paths, calibration_path, dataset_url, options, progress)

@@ -13,10 +13,9 @@ from typing import Any
 import numpy as np
 
 from uwlpd import __version__
-from uwlpd.calib.fit import ThermalMap
 from uwlpd.errors import CalibrationError, MetadataError
 from uwlpd.groundtruth import GroundTruthInputs, GroundTruthParams, ground_truth
-from uwlpd.meta.calibration import CalibrationMeta
+from uwlpd.meta.calibration import Calibration, CalibrationMeta
 from uwlpd.meta.trial import CameraModel, InputDigest, Provenance, RobotTrialMeta, parse_trial_meta
 from uwlpd.recordings import Recording, open_recording
 from uwlpd.recordings.sync import Frames, reindexed, synchronise
@@ -142,7 +141,7 @@ def _inputs(
 ) -> GroundTruthInputs:
     camera: CameraModel = meta.color_camera  # type: ignore[assignment]
     return GroundTruthInputs(
-        depth_mm=depth, thermal=counts, thermal_map=ThermalMap.from_meta(calibration), camera=camera,
+        depth_mm=depth, thermal=counts, thermal_map=Calibration(calibration).map, camera=camera,
         scale_factor=THERMAL_SCALE_FACTOR, add_offset=THERMAL_ADD_OFFSET,
         moving_target=meta.variables.motion == "high", onset_frame=meta.onset_frame, near_m=meta.near_m,
     )

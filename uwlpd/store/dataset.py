@@ -19,7 +19,7 @@ from uwlpd.errors import (
     TrialNotFoundError,
 )
 from uwlpd.meta.base import drop_unknown, validate_model
-from uwlpd.meta.calibration import CalibrationMeta
+from uwlpd.meta.calibration import Calibration, CalibrationMeta
 from uwlpd.meta.dataset import DatasetInfo
 from uwlpd.meta.trial import RobotTrialMeta, SimTrialMeta, parse_trial_meta
 from uwlpd.meta.version import is_newer_minor
@@ -168,22 +168,12 @@ class Trial:
         return f"<Trial {self.id} {self.domain} frames={len(self)}>"
 
 
-class Calibration:
-    """A stored calibration: metadata and its corner sets."""
-
-    def __init__(self, meta: CalibrationMeta, arrays: dict[str, ArrayHandle]) -> None:
-        self.meta = meta
-        self.id = meta.calibration_id
-        missing = [n for n in layout.CALIBRATION_ARRAYS if n not in arrays]
-        if missing:
-            raise LayoutError(f"calibration {self.id!r}: array(s) missing: {', '.join(missing)}")
-        self.points_color = np.asarray(arrays["points_color"][...])
-        self.points_thermal = np.asarray(arrays["points_thermal"][...])
-
-    @property
-    def affine(self) -> np.ndarray:
-        """The 2x3 thermal->color affine, float64."""
-        return np.asarray(self.meta.affine, dtype=np.float64)
+def _stored_calibration(meta: CalibrationMeta, arrays: dict[str, ArrayHandle]) -> Calibration:
+    """A stored calibration: its metadata and corner sets."""
+    missing = [n for n in layout.CALIBRATION_ARRAYS if n not in arrays]
+    if missing:
+        raise LayoutError(f"calibration {meta.calibration_id!r}: array(s) missing: {', '.join(missing)}")
+    return Calibration(meta, np.asarray(arrays["points_color"][...]), np.asarray(arrays["points_thermal"][...]))
 
 
 class _TrialsView(Mapping[str, Trial]):
@@ -324,7 +314,7 @@ class Dataset:
         if is_newer_minor(self.format_version):
             attrs = drop_unknown(CalibrationMeta, attrs)
         meta = validate_model(CalibrationMeta, attrs, f"CalibrationMeta of {calibration_id!r}")
-        return Calibration(meta, self.backend.arrays(path))
+        return _stored_calibration(meta, self.backend.arrays(path))
 
     # -- catalog and queries ------------------------------------------------------------
 

@@ -7,7 +7,7 @@ view and resolution. It writes recordings in the formats labs have (ROS 2 MCAP, 
 of frames) with a ``trial.yaml`` sidecar, and its truth beside them in ``truth.npz``.
 """
 
-from uwlpd.synth.calibration import CalibrationParams, write_calibration_recording
+from uwlpd.synth.calibration import BoardRecordingParams, write_calibration_recording
 from uwlpd.synth.camera import Camera, Rig, make_rig
 from uwlpd.synth.preview import contact_sheet, write_contact_sheet
 from uwlpd.synth.robot import (
@@ -35,7 +35,7 @@ __all__ = [
     "FORMATS",
     "TRUTH_FILE",
     "WRITERS",
-    "CalibrationParams",
+    "BoardRecordingParams",
     "Camera",
     "ClockParams",
     "Phenomena",

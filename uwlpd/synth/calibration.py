@@ -8,6 +8,11 @@ inverted, as with the paper's lamp-heated board (dark squares absorb more light 
 and the image is blurred and noisy like an LWIR frame. Between poses the board is out of view for
 a few frames. The recording directory holds the recording, ``calibration.yaml`` (board and
 cameras) and ``truth.npz`` with the exact affine at the board depth and the true corners.
+
+Options for the cases real rigs bring: no depth stream (``depth=False``), and a thermal lens with
+barrel distortion (``thermal_k1``): the thermal image is rendered through a pinhole and then
+distorted, its CameraInfo carries the coefficients, and the true corners are the distorted ones
+(the truth's affine holds between *undistorted* thermal pixels and color).
 """
 
 from __future__ import annotations
@@ -21,7 +26,8 @@ from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field
 
 from uwlpd.errors import SynthError
-from uwlpd.meta import BoardSpec, check_id
+from uwlpd.meta import BoardSpec, CameraModel, check_id
+from uwlpd.meta.geometry import Lens
 from uwlpd.synth import sensors
 from uwlpd.synth.camera import Camera, Rig, make_rig, rig_truth
 from uwlpd.synth.output import building_dir
@@ -37,7 +43,7 @@ WARM_C, COOL_C = 33.0, 22.8
 """Thermal board: dark squares (warm) and light squares, °C."""
 
 
-class CalibrationParams(BaseModel):
+class BoardRecordingParams(BaseModel):
     """A checkerboard calibration recording."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -56,6 +62,10 @@ class CalibrationParams(BaseModel):
     scale: float = Field(1.0, gt=0.05, le=2.0, description="Image size factor.")
     seed: int = Field(0, ge=0)
     noise: bool = Field(True, description="Sensor noise.")
+    depth: bool = Field(True, description="Write the depth stream (a rig without depth: False).")
+    thermal_k1: float = Field(
+        0.0, ge=-0.6, le=0.3, description="Radial distortion k1 of the thermal lens (barrel: negative, e.g. -0.3)."
+    )
     start_ns: int = Field(EPOCH_NS, ge=0)
     topics: Topics = Field(default_factory=Topics)
 
@@ -81,7 +91,7 @@ def _rot(ax: float, ay: float, az: float) -> F64:
     return np.asarray(rx @ ry @ rz)
 
 
-def board_poses(params: CalibrationParams, rig: Rig, depth_m: float) -> list[tuple[F64, F64]]:
+def board_poses(params: BoardRecordingParams, rig: Rig, depth_m: float) -> list[tuple[F64, F64]]:
     """(world rotation (3, 3), world centre (3,)) of each pose: spread over the thermal view, fully
     visible in both cameras and above the table."""
     rng = np.random.default_rng(params.seed)
@@ -124,7 +134,7 @@ SUBPIXEL_OFFSETS = ((-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25))
 """Sample offsets (px) for anti-aliasing the board edges (4 samples per pixel)."""
 
 
-def _board_hits(camera: Camera, pose: tuple[F64, F64], params: CalibrationParams) -> tuple[F64, F64, F64]:
+def _board_hits(camera: Camera, pose: tuple[F64, F64], params: BoardRecordingParams) -> tuple[F64, F64, F64]:
     """Board depth (H, W) (inf off the board), board coverage and dark-square coverage (H, W) in 0-1."""
     rot, center = pose
     n = rot[:, 2]
@@ -156,8 +166,9 @@ def _frame_images(
     rig: Rig,
     statics: tuple[StaticLayer, StaticLayer],
     pose: tuple[F64, F64] | None,
-    params: CalibrationParams,
+    params: BoardRecordingParams,
     rng: np.random.Generator,
+    lens_grid: tuple[NDArray[np.float32], NDArray[np.float32]] | None = None,
 ) -> tuple[NDArray[np.uint8], NDArray[np.uint16], NDArray[np.uint16]]:
     sc, st = statics
     rgb = sc.rgb.copy()
@@ -175,6 +186,8 @@ def _frame_images(
         board_c = COOL_C + (WARM_C - COOL_C) * dark_t[front_t] / np.maximum(on_t[front_t], 1e-9)
         temp[front_t] = on_t[front_t] * board_c + (1 - on_t[front_t]) * temp[front_t]
     rgb = np.asarray(cv2.GaussianBlur(rgb, (0, 0), 0.6), np.uint8)
+    if lens_grid is not None:  # through the thermal lens: each raw pixel sees its undistorted point
+        temp = np.asarray(cv2.remap(temp, lens_grid[0], lens_grid[1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE))
     temp = np.asarray(cv2.GaussianBlur(temp, (0, 0), 1.3 * params.scale), np.float32)
     if params.noise:
         rgb = np.clip(rgb + 2.0 * rng.standard_normal(rgb.shape, dtype=np.float32), 0, 255).astype(np.uint8)
@@ -184,7 +197,7 @@ def _frame_images(
 
 
 def _truth(
-    rig: Rig, poses: list[tuple[F64, F64] | None], params: CalibrationParams, stamps: NDArray[np.int64]
+    rig: Rig, poses: list[tuple[F64, F64] | None], params: BoardRecordingParams, stamps: NDArray[np.int64]
 ) -> Truth:
     local = board_corners_local(params.board, params.square_m)
     n, count = len(poses), len(local)
@@ -195,7 +208,7 @@ def _truth(
         if pose is not None:
             pts = pose[1] + local @ pose[0].T
             cc[i] = rig.color.project(pts)[0]
-            ct[i] = rig.thermal.project(pts)[0]
+            ct[i] = thermal_lens(rig, params).distort(rig.thermal.project(pts)[0])
             depth[i] = float(rig.color.project(pose[1])[1])
     visible = np.isfinite(depth)
     board_depth = float(np.nanmean(depth))
@@ -208,7 +221,7 @@ def _truth(
 
 
 def write_calibration_recording(
-    out_dir: Path, params: CalibrationParams, fmt: str = "mcap", overwrite: bool = False
+    out_dir: Path, params: BoardRecordingParams, fmt: str = "mcap", overwrite: bool = False
 ) -> Path:
     """Write a checkerboard recording to ``out_dir / params.recording_id``; returns that directory.
 
@@ -232,12 +245,14 @@ def write_calibration_recording(
     stamps, _ = ClockParams(drop_prob=0.0).stamps(len(sequence), params.start_ns, rng)
     with building_dir(out_dir, params.recording_id, overwrite) as tmp:
         rec = tmp / RECORDING_NAMES[fmt].format(trial_id=params.recording_id)
-        writer = ThreadedWriter(WRITERS[fmt](rec, rig.color.model, rig.thermal.model, params.topics))
+        grid = lens_grid(rig, params)
+        writer = ThreadedWriter(WRITERS[fmt](rec, rig.color.model, thermal_model(rig, params), params.topics))
         try:
             for stamp, pose in zip(stamps.tolist(), sequence, strict=True):
-                rgb, depth, thermal = _frame_images(rig, statics, pose, params, rng)
+                rgb, depth, thermal = _frame_images(rig, statics, pose, params, rng, grid)
                 writer.write_color(stamp, rgb)
-                writer.write_depth(stamp, depth)
+                if params.depth:
+                    writer.write_depth(stamp, depth)
                 writer.write_thermal(stamp, thermal)
         finally:
             writer.close()
@@ -246,7 +261,7 @@ def write_calibration_recording(
     return out_dir / params.recording_id
 
 
-def _sidecar(params: CalibrationParams, rig: Rig) -> dict[str, object]:
+def _sidecar(params: BoardRecordingParams, rig: Rig) -> dict[str, object]:
     """Contents of ``calibration.yaml``: board and cameras."""
     return {
         "recording_id": params.recording_id,
@@ -254,5 +269,28 @@ def _sidecar(params: CalibrationParams, rig: Rig) -> dict[str, object]:
         "board": params.board.model_dump(),
         "square_m": params.square_m,
         "color_camera": rig.color.model.model_dump(mode="json"),
-        "thermal_camera": rig.thermal.model.model_dump(mode="json"),
+        "thermal_camera": thermal_model(rig, params).model_dump(mode="json"),
+        "depth": params.depth,
     }
+
+
+def thermal_model(rig: Rig, params: BoardRecordingParams) -> CameraModel:
+    """The thermal camera as its CameraInfo describes it: the rig's pinhole with the lens's k1."""
+    if params.thermal_k1 == 0.0:
+        return rig.thermal.model
+    return rig.thermal.model.model_copy(update={"distortion": [params.thermal_k1, 0.0, 0.0, 0.0, 0.0]})
+
+
+def thermal_lens(rig: Rig, params: BoardRecordingParams) -> Lens:
+    """The true thermal lens."""
+    return Lens.from_model(thermal_model(rig, params))
+
+
+def lens_grid(rig: Rig, params: BoardRecordingParams) -> tuple[NDArray[np.float32], NDArray[np.float32]] | None:
+    """``cv2.remap`` grids taking the pinhole thermal image through the lens, or ``None`` without one."""
+    if params.thermal_k1 == 0.0:
+        return None
+    w, h = rig.thermal.size
+    v, u = np.mgrid[0:h, 0:w].astype(np.float64)
+    pts = thermal_lens(rig, params).undistort(np.stack([u.ravel(), v.ravel()], 1)).reshape(h, w, 2)
+    return pts[..., 0].astype(np.float32), pts[..., 1].astype(np.float32)
