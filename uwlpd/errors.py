@@ -199,6 +199,18 @@ class StreamShapeError(RecordingError):
     """Frame sizes change within a stream."""
 
 
+class MissingStreamError(RecordingError, LookupError):
+    """A recording lacks a stream that is asked for (``Recording.depth``, ``Recording.require``).
+
+    The message names the recording, the missing role, the streams present and each image topic
+    that was not used, with why. ``roles`` holds the missing roles.
+    """
+
+    def __init__(self, message: str, roles: tuple[str, ...] = ()) -> None:
+        super().__init__(message)
+        self.roles = roles
+
+
 # --- releases ---------------------------------------------------------------------------
 
 

@@ -6,6 +6,7 @@ expected values are small enough to work out by hand.
 
 from __future__ import annotations
 
+import re
 import struct
 from pathlib import Path
 
@@ -31,7 +32,7 @@ from tests.recordings import (
     thermal_frames,
     write_mcap,
 )
-from uwlpd.errors import RecordingError, StreamShapeError, UnsupportedEncodingError
+from uwlpd.errors import MissingStreamError, RecordingError, StreamShapeError, UnsupportedEncodingError
 from uwlpd.recordings import Recording, open_recording
 from uwlpd.recordings.images import convert, raw_image, role_of_encoding, role_of_format
 
@@ -172,8 +173,13 @@ def test_mono8_thermal_needs_the_override_and_widens_to_uint16(tmp_path: Path) -
     """mono8 is a color encoding; a mono8 thermal camera is chosen with thermal_topic."""
     gray = np.array([[0, 128, 255]], np.uint8)
     msgs = [*default_streams(("color", "depth")), image("/lwir/image", T0_NS, gray, "mono8")]
-    with pytest.raises(RecordingError, match="no thermal image stream"):
-        _open(tmp_path, msgs)
+    rec = _open(tmp_path, msgs)
+    assert set(rec.streams) == {"color", "depth"} and rec.color.topic == COLOR_TOPIC
+    with pytest.raises(
+        MissingStreamError,
+        match=re.escape(f"/lwir/image (Image mono8): a color stream by its encoding, but color is {COLOR_TOPIC}"),
+    ):
+        rec.thermal  # noqa: B018
     rec = open_recording(tmp_path / "hand.mcap", thermal_topic="/lwir/image")
     assert rec.thermal.frames.dtype == np.uint16
     assert rec.thermal.frames[0].tolist() == [[0, 128, 255]]
@@ -196,8 +202,13 @@ def test_unsupported_encoding_is_not_a_candidate(tmp_path: Path) -> None:
     rec = _open(tmp_path, [*default_streams(), yuv])
     assert rec.color.topic == COLOR_TOPIC
     only = image(COLOR_TOPIC, T0_NS, np.zeros((2, 2), np.uint16), "yuv422")
-    with pytest.raises(RecordingError, match=rf"no color image stream.*{COLOR_TOPIC} \(yuv422\)"):
-        _open(tmp_path, [only, *default_streams(("depth", "thermal"))])
+    rec = _open(tmp_path, [only, *default_streams(("depth", "thermal"))])
+    assert set(rec.streams) == {"depth", "thermal"}
+    with pytest.raises(MissingStreamError, match=r"no color stream") as info:
+        rec.color  # noqa: B018
+    assert f"\n  - {COLOR_TOPIC} (Image yuv422): image encoding 'yuv422' is not supported; supported: rgb8" in str(
+        info.value
+    )
 
 
 def test_undecodable_compressed_image_names_the_topic(tmp_path: Path) -> None:
@@ -255,8 +266,12 @@ def test_compressed_png_16bit_depth(tmp_path: Path) -> None:
     np.testing.assert_array_equal(rec.depth.frames[0], depth)
 
     bare = compressed("/camera/depth/compressed", T0_NS, "png", _png(depth))
-    with pytest.raises(RecordingError, match="no depth image stream"):
-        _open(tmp_path, [bare, *default_streams(("color", "thermal"))])
+    rec = _open(tmp_path, [bare, *default_streams(("color", "thermal"))])
+    with pytest.raises(
+        MissingStreamError,
+        match=re.escape("/camera/depth/compressed (CompressedImage 'png'): a color stream by its encoding, but color is"),
+    ):
+        rec.depth  # noqa: B018
     rec = open_recording(tmp_path / "hand.mcap", depth_topic="/camera/depth/compressed")
     np.testing.assert_array_equal(rec.depth.frames[0], depth)
 

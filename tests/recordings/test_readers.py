@@ -27,7 +27,13 @@ from tests.recordings import (
     msgdef,
     write_mcap,
 )
-from uwlpd.errors import CorruptRecordingError, MetadataError, NoImageStreamsError, RecordingError
+from uwlpd.errors import (
+    CorruptRecordingError,
+    MetadataError,
+    MissingStreamError,
+    NoImageStreamsError,
+    RecordingError,
+)
 from uwlpd.meta import RobotTrialMeta, parse_trial_meta
 from uwlpd.recordings import READERS, Recording, open_recording
 from uwlpd.recordings.cdr import (
@@ -486,12 +492,18 @@ def test_override_that_is_not_an_image_topic_lists_them(tmp_path: Path, topic: s
         open_recording(path, depth_topic=topic)
 
 
-def test_missing_role_lists_the_image_topics(tmp_path: Path) -> None:
+def test_missing_role_names_the_streams_present(tmp_path: Path) -> None:
     path = write_mcap(tmp_path / "x.mcap", default_streams(("color", "depth")))
-    with pytest.raises(
-        RecordingError, match=rf"no thermal image stream found; image topics: {COLOR_TOPIC} \(rgb8\)"
-    ):
-        open_recording(path)
+    rec = open_recording(path)
+    assert set(rec.streams) == {"color", "depth"} and rec.unused == ()
+    with pytest.raises(MissingStreamError) as info:
+        rec.thermal  # noqa: B018
+    assert str(info.value) == (
+        f"{path}: no thermal stream; streams present: color from {COLOR_TOPIC} (rgb8), depth from {DEPTH_TOPIC} "
+        "(16UC1); image topics not used: none\nname the topic to read with --thermal-topic"
+    )
+    assert info.value.roles == ("thermal",)
+    assert isinstance(info.value, LookupError) and isinstance(info.value, RecordingError)
 
 
 def test_camera_info_is_matched_by_namespace(tmp_path: Path) -> None:
@@ -676,11 +688,18 @@ def test_folder_bad_header_and_empty_table(folder: Path) -> None:
 
 def test_folder_stream_names_and_override(folder: Path, recordings: dict[str, Recording]) -> None:
     _rewrite(folder, lambda lines: [line.replace("color,", "rgb,", 1) for line in lines])
+    rec = open_recording(folder)
+    assert set(rec.streams) == {"depth", "thermal"}
+    with pytest.raises(
+        MissingStreamError,
+        match=re.escape("image streams not used:\n  - rgb (timestamps.csv stream): not a role name; read it as one with"),
+    ):
+        rec.color  # noqa: B018
     with pytest.raises(
         RecordingError,
         match=re.escape("no frames of stream 'color' in timestamps.csv; streams: depth, rgb, thermal"),
     ):
-        open_recording(folder)
+        open_recording(folder, color_topic="color")
     rec = open_recording(folder, color_topic="rgb")
     assert rec.color.topic == "rgb"
     np.testing.assert_array_equal(rec.color.frames, recordings["folder"].color.frames)

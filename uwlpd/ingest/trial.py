@@ -99,6 +99,7 @@ def _convert(path: str, calibration: CalibrationMeta, params: GroundTruthParams,
     start = time.perf_counter()
     recording = open_recording(path, color_topic=topics.get("color"), depth_topic=topics.get("depth"),
                                thermal_topic=topics.get("thermal"))
+    recording.require("color", "depth", "thermal")
     meta = trial_meta_of(recording, vocabulary)
     timings["decode"] = time.perf_counter() - start
     _check_sizes(recording, calibration)

@@ -3,25 +3,18 @@
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import yaml
 
-from uwlpd.errors import MetadataError, NoImageStreamsError, RecordingError, StreamShapeError
+from uwlpd.errors import MetadataError, MissingStreamError, RecordingError, StreamShapeError
 from uwlpd.meta.trial import CameraModel
 
 ROLES = ("color", "depth", "thermal")
 SIDECAR = "trial.yaml"
-
-_NAME_HINTS = {
-    "color": ("color", "rgb", "image_color"),
-    "depth": ("depth",),
-    "thermal": ("thermal", "lwir", "infrared", "flir", "ir/"),
-}
-
 
 @dataclass
 class ImageStream:
@@ -45,84 +38,91 @@ class ImageStream:
         return int(self.stamps_ns.shape[0])
 
 
+@dataclass(frozen=True)
+class UnusedTopic:
+    """An image topic (or folder stream) a recording holds but no role was read from.
+
+    Attributes:
+        topic: the topic, or the stream name of a folder capture.
+        description: what it is (``Image yuv422``, ``CompressedImage 'h264'``,
+            ``sensor_msgs/msg/Image, message encoding json``, ``timestamps.csv stream``).
+        reason: why it was not used.
+    """
+
+    topic: str
+    description: str
+    reason: str
+
+    def __str__(self) -> str:
+        return f"{self.topic} ({self.description}): {self.reason}"
+
+
 @dataclass
 class Recording:
-    """A raw robot capture: its three image streams, camera models and sidecar metadata."""
+    """A raw robot capture: the image streams found in it, camera models and sidecar metadata.
+
+    ``streams`` holds the roles present (any of color, depth, thermal; at least one).
+    ``color``, ``depth`` and ``thermal`` raise :class:`MissingStreamError` for a role that is
+    not present; :meth:`require` checks several at once. ``unused`` lists the image topics not
+    read, with why.
+    """
 
     path: str
     format: str
     streams: dict[str, ImageStream]
     cameras: dict[str, CameraModel] = field(default_factory=dict)
     sidecar: dict[str, Any] | None = None
+    unused: tuple[UnusedTopic, ...] = ()
 
     @property
     def color(self) -> ImageStream:
-        return self.streams["color"]
+        """The color stream; :class:`MissingStreamError` when there is none."""
+        return self.stream("color")
 
     @property
     def depth(self) -> ImageStream:
-        return self.streams["depth"]
+        """The depth stream; :class:`MissingStreamError` when there is none."""
+        return self.stream("depth")
 
     @property
     def thermal(self) -> ImageStream:
-        return self.streams["thermal"]
+        """The thermal stream; :class:`MissingStreamError` when there is none."""
+        return self.stream("thermal")
 
+    def stream(self, role: str) -> ImageStream:
+        """The stream of ``role`` (``"color"``, ``"depth"`` or ``"thermal"``).
 
-@dataclass(frozen=True)
-class StreamCandidate:
-    """An image topic found in a recording, before decoding."""
+        Raises:
+            MissingStreamError: the recording has no stream of that role.
+        """
+        (stream,) = self.require(role)
+        return stream
 
-    topic: str
-    msgtype: str
-    role: str | None
-    encoding: str
+    def require(self, *roles: str) -> tuple[ImageStream, ...]:
+        """The streams of ``roles``, in that order, after checking that every one is present.
 
+        Raises:
+            MissingStreamError: one or more are missing; the message names them, the streams
+                present, and every image topic not used with why.
+        """
+        unknown = [r for r in roles if r not in ROLES]
+        if unknown:
+            raise RecordingError(f"unknown stream role {unknown[0]!r}; roles: {', '.join(ROLES)}")
+        missing = tuple(r for r in roles if r not in self.streams)
+        if missing:
+            raise MissingStreamError(self._missing_message(missing), missing)
+        return tuple(self.streams[r] for r in roles)
 
-def choose_streams(
-    candidates: Sequence[StreamCandidate], overrides: Mapping[str, str | None], where: str
-) -> dict[str, str]:
-    """Pick the topic of each role: override, else the only candidate, else a name hint.
-
-    Raises:
-        NoImageStreamsError: no image topics at all.
-        RecordingError: a role has no candidate, an override names no image topic, or the
-            choice is ambiguous (the message lists the candidates and the override option).
-    """
-    if not candidates:
-        raise NoImageStreamsError(
-            f"{where}: no image streams (no sensor_msgs/Image or CompressedImage messages)"
+    def _missing_message(self, missing: tuple[str, ...]) -> str:
+        what = " or ".join(missing)
+        present = ", ".join(f"{r} from {s.topic} ({s.encoding})" for r, s in self.streams.items()) or "none"
+        unused = "".join(f"\n  - {u}" for u in self.unused) or " none"
+        name = "stream" if self.format == "folder" else "topic"
+        options = " or ".join(f"--{r}-topic" for r in missing)
+        return (
+            f"{self.path}: no {what} stream; streams present: {present}; image {name}s not used:{unused}\n"
+            f"name the {name} to read with {options}"
         )
-    topics = {c.topic: c for c in candidates}
-    chosen: dict[str, str] = {}
-    for role in ROLES:
-        override = overrides.get(role)
-        if override:
-            if override not in topics:
-                raise RecordingError(
-                    f"{where}: --{role}-topic {override!r} is not an image topic; image topics: "
-                    + ", ".join(sorted(topics))
-                )
-            chosen[role] = override
-            continue
-        chosen[role] = _pick(role, candidates, set(chosen.values()), where)
-    return chosen
-
-
-def _pick(role: str, candidates: Sequence[StreamCandidate], taken: set[str], where: str) -> str:
-    free = [c for c in candidates if c.topic not in taken]
-    matching = [c for c in free if c.role == role]
-    if len(matching) > 1:
-        hinted = [c for c in matching if any(h in c.topic.lower() for h in _NAME_HINTS[role])]
-        matching = hinted if len(hinted) == 1 else matching
-    if len(matching) == 1:
-        return matching[0].topic
-    listing = ", ".join(f"{c.topic} ({c.encoding})" for c in candidates)
-    if not matching:
-        raise RecordingError(f"{where}: no {role} image stream found; image topics: {listing}")
-    raise RecordingError(
-        f"{where}: several {role} image streams ({', '.join(c.topic for c in matching)}); "
-        f"choose one with --{role}-topic"
-    )
 
 
 def stack_frames(frames: list[np.ndarray], where: str) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""Folder captures: ``color/``, ``depth/``, ``thermal/`` image files and ``timestamps.csv``.
+"""Folder captures: ``color/``, ``depth/``, ``thermal/`` image files (any of them) and ``timestamps.csv``.
 
 ``timestamps.csv`` has a header and one row ``stream,index,stamp_ns,path`` per frame, ``path``
 relative to the folder. Color is png or jpg (8-bit, stored BGR by image writers), depth a
@@ -16,7 +16,15 @@ import cv2
 import numpy as np
 
 from uwlpd.errors import CorruptRecordingError, NoImageStreamsError, RecordingError
-from uwlpd.recordings.base import ROLES, ImageStream, Recording, read_sidecar, sort_by_stamp, stack_frames
+from uwlpd.recordings.base import (
+    ROLES,
+    ImageStream,
+    Recording,
+    UnusedTopic,
+    read_sidecar,
+    sort_by_stamp,
+    stack_frames,
+)
 from uwlpd.recordings.images import convert
 
 TIMESTAMPS = "timestamps.csv"
@@ -29,20 +37,38 @@ def is_folder_capture(path: str) -> bool:
 
 
 def read_folder(path: str, overrides: Mapping[str, str | None]) -> Recording:
-    """Read a folder capture; ``overrides`` may rename the streams (``{"color": "rgb"}``)."""
+    """Read the streams of a folder capture that exist (any of color, depth, thermal).
+
+    A role reads the stream of its own name, or the one ``overrides`` names
+    (``{"color": "rgb"}``); every other stream of ``timestamps.csv`` is listed as unused.
+
+    Raises:
+        NoImageStreamsError: ``timestamps.csv`` lists no frames.
+        RecordingError: an override names no stream, or no stream has a role.
+        CorruptRecordingError: a bad table, a missing image, a path leaving the folder.
+    """
     rows = _rows(path)
     if not rows:
         raise NoImageStreamsError(f"{path}: {TIMESTAMPS} lists no frames")
-    streams = {}
+    streams_listed = ", ".join(sorted(rows))
+    chosen = {role: name for role in ROLES if (name := overrides.get(role))}
+    for name in chosen.values():
+        if name not in rows:
+            raise RecordingError(f"{path}: no frames of stream {name!r} in {TIMESTAMPS}; streams: {streams_listed}")
     for role in ROLES:
-        name = overrides.get(role) or role
-        entries = rows.get(name)
-        if not entries:
-            raise RecordingError(
-                f"{path}: no frames of stream {name!r} in {TIMESTAMPS}; streams: {', '.join(sorted(rows))}"
-            )
-        streams[role] = _read_stream(path, role, name, entries)
-    return Recording(path, "folder", streams, {}, read_sidecar(path))
+        if role not in chosen and role in rows and role not in chosen.values():
+            chosen[role] = role
+    if not chosen:
+        raise RecordingError(
+            f"{path}: no stream of {TIMESTAMPS} is named color, depth or thermal (streams: {streams_listed}); "
+            "name them with --color-topic, --depth-topic or --thermal-topic"
+        )
+    unused = tuple(
+        UnusedTopic(name, f"{TIMESTAMPS} stream", f"not a role name; read it as one with --color-topic {name}, ...")
+        for name in sorted(rows) if name not in chosen.values()
+    )
+    streams = {role: _read_stream(path, role, chosen[role], rows[chosen[role]]) for role in ROLES if role in chosen}
+    return Recording(path, "folder", streams, {}, read_sidecar(path), unused)
 
 
 def _rows(path: str) -> dict[str, list[tuple[int, str]]]:

@@ -6,10 +6,8 @@ counts. Raw payloads are viewed with ``np.frombuffer`` (no copy) wherever the la
 
 from __future__ import annotations
 
-import struct
 from typing import Any
 
-import cv2
 import numpy as np
 
 from uwlpd.errors import UnsupportedEncodingError
@@ -34,6 +32,11 @@ def role_of_encoding(encoding: str) -> str | None:
     return None
 
 
+def unsupported_encoding(encoding: str) -> str:
+    """The message for a raw Image encoding uwlpd does not read."""
+    return f"image encoding {encoding!r} is not supported; supported: {', '.join(RAW_ENCODINGS)}"
+
+
 def role_of_format(fmt: str) -> str:
     """The role of a ``CompressedImage`` by its ``format`` string (image_transport style)."""
     low = fmt.lower()
@@ -55,9 +58,7 @@ def raw_image(
         bigendian: the payload's byte order. where: the file and topic, for messages.
     """
     if encoding not in _CHANNELS:
-        raise UnsupportedEncodingError(
-            f"{where}: image encoding {encoding!r} is not supported; supported: {', '.join(RAW_ENCODINGS)}"
-        )
+        raise UnsupportedEncodingError(f"{where}: {unsupported_encoding(encoding)}")
     dtype = np.dtype(_DTYPES.get(encoding, np.uint8))
     if bigendian and dtype.itemsize > 1:
         dtype = dtype.newbyteorder(">")
@@ -74,31 +75,6 @@ def raw_image(
         rows = np.ascontiguousarray(rows[:, :row])
     image = rows.view(dtype).reshape(height, width, channels)
     return image[..., 0] if channels == 1 else image
-
-
-def compressed_image(data: Any, fmt: str, where: str) -> np.ndarray:
-    """Decode a ``sensor_msgs/CompressedImage`` payload (png or jpeg; compressedDepth png)."""
-    buffer = np.frombuffer(data, dtype=np.uint8)
-    low = fmt.lower()
-    quantization: tuple[float, float] | None = None
-    if "compresseddepth" in low:
-        if len(buffer) < 12:
-            raise UnsupportedEncodingError(f"{where}: compressedDepth payload shorter than its 12-byte header")
-        _, depth_a, depth_b = struct.unpack_from("<iff", buffer.tobytes()[:12], 0)
-        quantization = (depth_a, depth_b) if "32fc1" in low else None
-        buffer = buffer[12:]
-    image = cv2.imdecode(buffer, cv2.IMREAD_UNCHANGED)
-    if image is None:
-        raise UnsupportedEncodingError(f"{where}: cannot decode compressed image of format {fmt!r}")
-    if quantization is not None:  # 32FC1 compressedDepth stores q = A / depth_m + B
-        q = image.astype(np.float32)
-        depth_a, depth_b = quantization
-        with np.errstate(divide="ignore", invalid="ignore"):
-            return np.where(q > 0, np.float32(depth_a) / (q - np.float32(depth_b)), np.float32(0.0)).astype(np.float32)
-    if image.ndim == 3:
-        order = cv2.COLOR_BGRA2RGB if image.shape[2] == 4 else cv2.COLOR_BGR2RGB
-        image = cv2.cvtColor(image, order)
-    return np.asarray(image)
 
 
 def to_color(image: np.ndarray, encoding: str) -> np.ndarray:

@@ -1,28 +1,27 @@
-"""ROS 2 MCAP recordings (profile ros2, cdr).
+"""MCAP recordings: ROS 2 (message encoding ``cdr``) and ROS 1 converted to MCAP (``ros1``).
 
-Image payloads take the direct path (:mod:`uwlpd.recordings.cdr`); CameraInfo and anything
-else go through the generic ``mcap_ros2`` decoder.
+Image payloads take the direct path (:mod:`uwlpd.recordings.cdr`) for either encoding;
+CameraInfo goes through the generic ``mcap_ros2`` decoder (cdr) or rosbags (ros1). Image
+topics in other encodings (json, protobuf, flatbuffer, ...) are listed with why they are not
+read.
 """
 
 from __future__ import annotations
 
 import struct
-from collections import defaultdict
 from collections.abc import Mapping
 from typing import Any
 
 from uwlpd.errors import CorruptRecordingError
 from uwlpd.meta.trial import CameraModel
-from uwlpd.recordings.base import Recording, camera_from_k, choose_streams, read_sidecar
-from uwlpd.recordings.cdr import ImageHeader, parse_ros2_compressed, parse_ros2_image
-from uwlpd.recordings.decode import COMPRESSED, IMAGE, IMAGE_TYPES, candidate, decode_stream
-from uwlpd.recordings.info import cameras_by_namespace
-
-CAMERA_INFO = "sensor_msgs/msg/CameraInfo"
+from uwlpd.recordings.base import Recording, read_sidecar
+from uwlpd.recordings.decode import ImageTopics
+from uwlpd.recordings.info import decode_ros1_info, model_of_info
+from uwlpd.recordings.msgtypes import CAMERA_INFO, CDR, IMAGE, ROS1, is_image_like, normalize_msgtype
 
 
 def read_mcap(path: str, overrides: Mapping[str, str | None]) -> Recording:
-    """Read a ROS 2 MCAP file into a :class:`Recording`.
+    """Read an MCAP file into a :class:`Recording` of the streams it holds.
 
     Raises:
         NoImageStreamsError, RecordingError, CorruptRecordingError, UnsupportedEncodingError.
@@ -30,41 +29,31 @@ def read_mcap(path: str, overrides: Mapping[str, str | None]) -> Recording:
     from mcap.exceptions import McapError
     from mcap.reader import make_reader
 
-    images: dict[str, list[ImageHeader]] = defaultdict(list)
-    types: dict[str, str] = {}
-    infos: dict[str, Any] = {}
+    topics = ImageTopics(path)
+    models: dict[str, CameraModel | None] = {}
     try:
         with open(path, "rb") as fh:
-            reader = make_reader(fh)
-            for schema, channel, message in reader.iter_messages(log_time_order=False):
-                name = schema.name if schema is not None else ""
-                if name in IMAGE_TYPES:
-                    parse = parse_ros2_compressed if name == COMPRESSED else parse_ros2_image
-                    images[channel.topic].append(parse(message.data, f"{path} topic {channel.topic}"))
-                    types[channel.topic] = name
-                elif name == CAMERA_INFO and channel.topic not in infos:
-                    infos[channel.topic] = _decode_info(schema, channel, message.data)
+            for schema, channel, message in make_reader(fh).iter_messages(log_time_order=False):
+                msgtype = normalize_msgtype(schema.name) if schema is not None else ""
+                if is_image_like(msgtype):
+                    topics.add(channel.topic, msgtype, channel.message_encoding, message.data)
+                elif msgtype == CAMERA_INFO and channel.topic not in models:
+                    models[channel.topic] = model_of_info(_decode_info(schema, channel.message_encoding, message.data))
     except (McapError, struct.error, EOFError, ValueError, OSError) as exc:
         raise CorruptRecordingError(f"{path}: not a readable MCAP file (truncated or corrupt: {exc})") from None
-    cands = [candidate(t, types[t], msgs[0]) for t, msgs in images.items()]
-    chosen = choose_streams(cands, overrides, path)
-    streams = {role: decode_stream(role, t, types[t], images[t], path) for role, t in chosen.items()}
-    return Recording(path, "mcap", streams, cameras_by_namespace(chosen, _models(infos)), read_sidecar(path))
+    return topics.recording("mcap", overrides, models, read_sidecar(path))
 
 
-def _decode_info(schema: Any, channel: Any, data: bytes) -> Any:
+def _decode_info(schema: Any, message_encoding: str, data: bytes) -> Any:
+    """A decoded CameraInfo, or ``None`` in an encoding other than cdr and ros1."""
+    if message_encoding == ROS1:
+        return decode_ros1_info(data)
+    if message_encoding != CDR:
+        return None
     from mcap_ros2.decoder import DecoderFactory
 
-    decoder = DecoderFactory().decoder_for(channel.message_encoding, schema)
+    decoder = DecoderFactory().decoder_for(message_encoding, schema)
     return decoder(data) if decoder is not None else None
-
-
-def _models(infos: Mapping[str, Any]) -> dict[str, CameraModel]:
-    out = {}
-    for topic, msg in infos.items():
-        if msg is not None and msg.width and msg.height:
-            out[topic] = camera_from_k(msg.width, msg.height, list(msg.k), list(msg.d))
-    return out
 
 
 __all__ = ["IMAGE", "read_mcap"]
