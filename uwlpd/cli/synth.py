@@ -15,10 +15,11 @@ from tqdm import tqdm
 from uwlpd.cli.common import UserError, handle_errors
 from uwlpd.meta.base import format_validation_error
 from uwlpd.synth.scene import Phenomena
+from uwlpd.synth.writers import WRITERS
 
 T = TypeVar("T")
 
-FORMAT_CHOICE = click.Choice(["mcap", "ros1", "folder"])
+FORMAT_CHOICE = click.Choice(list(WRITERS))
 PHENOMENA = tuple(Phenomena.model_fields)
 
 phenomena_option = click.option(

@@ -301,7 +301,7 @@ def write_robot_trial(
     Args:
         out_dir: parent directory (created).
         params: the trial.
-        fmt: ``mcap``, ``ros1`` or ``folder``.
+        fmt: a format of :data:`~uwlpd.synth.writers.WRITERS` (``mcap``, ``mcap-ros1``, ``ros1``, ``folder``).
         overwrite: replace an existing trial directory.
         workers: processes that render frames (the writer runs on a thread of this one); the
             output is the same for any number.
