@@ -1,8 +1,10 @@
-"""Tests of ``uwlpd.recordings``, with helpers that hand-build small ROS 2 MCAP recordings.
+"""Tests of ``uwlpd.recordings``, with helpers that hand-build small recordings.
 
 Every recording is made in ``tmp_path``: the helpers write ``sensor_msgs/msg/Image``,
 ``CompressedImage`` and ``CameraInfo`` with ``mcap_ros2.writer.Writer`` and the full message
-definitions from the rosbags Humble typestore (the writer needs the dependent types too).
+definitions from the rosbags Humble typestore (the writer needs the dependent types too); the
+same messages ROS 1 serialized into a bag (rosbags' Writer) or into an MCAP of any channels
+(``mcap.writer.Writer``), and a bag converted to MCAP the way ``mcap convert`` does it.
 """
 
 from __future__ import annotations
@@ -151,3 +153,102 @@ def default_streams(roles: Iterable[str] = ("color", "depth", "thermal"), n: int
             for t, f in zip(stamps(n, 11_000_000), thermal_frames(n), strict=True)
         ]
     return out
+
+
+# --- ROS 1: bags, MCAPs of ROS 1 messages, MCAPs of any channel ------------------------
+
+ROS1_NAMES = {
+    IMAGE: "sensor_msgs/Image",
+    COMPRESSED: "sensor_msgs/CompressedImage",
+    CAMERA_INFO: "sensor_msgs/CameraInfo",
+}
+"""Message type names as ROS 1 (and an MCAP converted from a bag) spells them."""
+
+RawRecord = tuple[str, str, str, bytes, str, bytes]
+"""(topic, schema name, schema encoding, schema data, message encoding, message bytes)."""
+
+
+@cache
+def ros1_store() -> Any:
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS1_NOETIC)
+
+
+@cache
+def ros1_msgdef(msgtype: str) -> str:
+    """Full ROS 1 message definition of ``msgtype`` (``MSG:`` blocks of its dependent types)."""
+    text, _ = ros1_store().generate_msgdef(msgtype, ros_version=1)
+    return str(text)
+
+
+def ros1_bytes(msgtype: str, fields: dict[str, Any]) -> bytes:
+    """The fields of a :data:`Message` (as the helpers above make them) ROS 1 serialized."""
+    store = ros1_store()
+    types = store.types
+    stamp = fields["header"]["stamp"]
+    time = types["builtin_interfaces/msg/Time"](sec=stamp["sec"], nanosec=stamp["nanosec"])
+    hdr = types["std_msgs/msg/Header"](seq=0, stamp=time, frame_id=fields["header"]["frame_id"])
+    rest = {k: v for k, v in fields.items() if k != "header"}
+    if "data" in rest:
+        rest["data"] = np.frombuffer(rest["data"], np.uint8)
+    if msgtype == CAMERA_INFO:
+        rest = {k.upper() if k in "dkrp" else k: v for k, v in rest.items()}
+        rest.update({k: np.array(rest[k], np.float64) for k in "DKRP"})
+        rest["roi"] = types["sensor_msgs/msg/RegionOfInterest"](**rest["roi"])
+    return bytes(store.serialize_ros1(types[msgtype](header=hdr, **rest), msgtype))
+
+
+def ros1_records(messages: Iterable[Message], schema_names: dict[str, str] | None = None) -> list[RawRecord]:
+    """``messages`` as ROS 1 records of an MCAP (schema encoding ros1msg, message encoding ros1)."""
+    names = schema_names or ROS1_NAMES
+    return [
+        (topic, names[msgtype], "ros1msg", ros1_msgdef(msgtype).encode(), "ros1", ros1_bytes(msgtype, fields))
+        for topic, msgtype, fields in messages
+    ]
+
+
+def write_raw_mcap(path: Path, records: Iterable[RawRecord], profile: str = "") -> Path:
+    """Write records of any schema and message encoding (log time = position) to an MCAP."""
+    from mcap.writer import Writer
+
+    with open(path, "wb") as fh:
+        writer = Writer(fh)
+        writer.start(profile=profile, library="uwlpd tests")
+        schemas: dict[tuple[str, str, bytes], int] = {}
+        channels: dict[str, int] = {}
+        for log_time, (topic, name, schema_encoding, schema_data, message_encoding, data) in enumerate(records):
+            key = (name, schema_encoding, schema_data)
+            if key not in schemas:
+                schemas[key] = writer.register_schema(name, schema_encoding, schema_data)
+            if topic not in channels:
+                channels[topic] = writer.register_channel(topic, message_encoding, schemas[key])
+            writer.add_message(channels[topic], log_time=log_time, data=data, publish_time=log_time)
+        writer.finish()
+    return path
+
+
+def write_bag(path: Path, messages: Iterable[Message]) -> Path:
+    """Write ``messages`` to a ROS 1 bag with rosbags' Writer (log time = position, ns)."""
+    from rosbags.rosbag1 import Writer
+
+    store = ros1_store()
+    with Writer(path) as writer:
+        conns: dict[str, Any] = {}
+        for log_time, (topic, msgtype, fields) in enumerate(messages):
+            if topic not in conns:
+                conns[topic] = writer.add_connection(topic, msgtype, typestore=store)
+            writer.write(conns[topic], log_time, ros1_bytes(msgtype, fields))
+    return path
+
+
+def bag_to_mcap(bag: Path, out: Path) -> Path:
+    """Convert a bag as ``mcap convert`` does: ROS 1 type names and definitions, the message bytes as stored."""
+    from rosbags.rosbag1 import Reader
+
+    with Reader(bag) as reader:
+        records = [
+            (c.topic, c.msgtype.replace("/msg/", "/"), "ros1msg", c.msgdef.data.encode(), "ros1", bytes(raw))
+            for c, _t, raw in reader.messages()
+        ]
+    return write_raw_mcap(out, records, profile="ros1")

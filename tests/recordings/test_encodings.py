@@ -310,6 +310,48 @@ def test_compressed_mono16_png_is_thermal(tmp_path: Path) -> None:
     np.testing.assert_array_equal(rec.thermal.frames[0], counts)
 
 
+def _encoded(codec: str, rgb: np.ndarray) -> bytes:
+    """``rgb`` losslessly encoded with ``codec`` (OpenCV takes BGR, imagecodecs RGB)."""
+    import imagecodecs
+
+    if codec in ("png", "tiff", "bmp"):
+        ok, buf = cv2.imencode(f".{codec}", np.ascontiguousarray(rgb[..., ::-1]))
+        assert ok
+        return buf.tobytes()
+    options = {"webp": {"lossless": True}, "avif": {"level": 100}, "jpegxl": {"lossless": True},
+               "jpeg2000": {"level": 0}, "qoi": {}}[codec]
+    name = {"jpeg2000": "jpeg2k"}.get(codec, codec)
+    return bytes(getattr(imagecodecs, f"{name}_encode")(rgb, **options))
+
+
+@pytest.mark.parametrize("fmt", ["png", "tiff", "bmp", "webp", "qoi", "avif", "jpegxl", "jpeg2000", "jxl", "jp2"])
+@pytest.mark.parametrize("named", [True, False], ids=["by-format", "by-magic"])
+def test_every_lossless_codec_decodes_to_the_exact_pixels(tmp_path: Path, fmt: str, named: bool) -> None:
+    """A 6x5 RGB image with every value different: equal after decoding, whether the format
+    string names the codec or is empty and the payload's first bytes tell it."""
+    from uwlpd.recordings.compressed import codec_of
+
+    codec = {"jxl": "jpegxl", "jp2": "jpeg2000"}.get(fmt, fmt)
+    rgb = (np.arange(90, dtype=np.uint8).reshape(5, 6, 3) * 2 + 7).astype(np.uint8)
+    data = _encoded(codec, rgb)
+    assert codec_of(fmt if named else "", data) == codec
+    msg = compressed("/camera/color/compressed", T0_NS, fmt if named else "", data)
+    rec = _open(tmp_path, [msg, *default_streams(("depth", "thermal"))])
+    assert rec.color.frames.dtype == np.uint8
+    np.testing.assert_array_equal(rec.color.frames[0], rgb)
+
+
+def test_16_bit_jpegxl_thermal_keeps_its_values(tmp_path: Path) -> None:
+    import imagecodecs
+
+    counts = thermal_frames(1)[0]
+    data = bytes(imagecodecs.jpegxl_encode(counts, lossless=True))
+    rec = _open(tmp_path, [compressed("/thermal/compressed", T0_NS, "mono16; jpegxl", data),
+                           *default_streams(("color", "depth"))])
+    assert rec.thermal.frames.dtype == np.uint16
+    np.testing.assert_array_equal(rec.thermal.frames[0], counts)
+
+
 @pytest.mark.parametrize(
     ("fmt", "role"),
     [

@@ -51,7 +51,7 @@ from uwlpd.synth.robot import (
 )
 from uwlpd.synth.truth import load_truth
 
-FORMATS = ("mcap", "ros1", "folder")
+FORMATS = ("mcap", "mcap-ros1", "ros1", "folder")
 ROLES = ("color", "depth", "thermal")
 
 # --- one synthetic trial in every format -------------------------------------------------
@@ -127,7 +127,7 @@ def test_every_format_decodes_to_what_the_generator_rendered(
 
 def test_the_three_formats_agree(recordings: dict[str, Recording]) -> None:
     for role in ROLES:
-        for fmt in ("ros1", "folder"):
+        for fmt in ("mcap-ros1", "ros1", "folder"):
             np.testing.assert_array_equal(
                 recordings[fmt].streams[role].frames, recordings["mcap"].streams[role].frames
             )
@@ -144,7 +144,7 @@ def test_shapes_dtypes_and_names(fmt: str, trials: dict[str, Path], recordings: 
     h, w = meta.color_camera.height, meta.color_camera.width
     th, tw = meta.thermal_camera.height, meta.thermal_camera.width
     assert (w, h, tw, th) == (128, 96, 128, 102)
-    assert rec.format == fmt
+    assert rec.format == {"mcap-ros1": "mcap"}.get(fmt, fmt)
     assert rec.color.frames.shape == (9, h, w, 3) and rec.color.frames.dtype == np.uint8
     assert rec.depth.frames.shape == (11, h, w) and rec.depth.frames.dtype == np.uint16
     assert rec.thermal.frames.shape == (12, th, tw) and rec.thermal.frames.dtype == np.uint16
@@ -174,7 +174,7 @@ def test_color_stamps_are_the_truth_file_stamps(
     np.testing.assert_array_equal(recordings[fmt].color.stamps_ns, load_truth(trials[fmt]).color_stamp_ns)
 
 
-@pytest.mark.parametrize("fmt", ["mcap", "ros1"])
+@pytest.mark.parametrize("fmt", ["mcap", "mcap-ros1", "ros1"])
 def test_camera_info_gives_the_trial_yaml_cameras(
     fmt: str, trials: dict[str, Path], recordings: dict[str, Recording]
 ) -> None:

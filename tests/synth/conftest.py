@@ -40,4 +40,4 @@ def tiny_params(**changes: object) -> RobotTrialParams:
 def tiny_recordings(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     """The same tiny trial in every format: format → trial directory."""
     root = tmp_path_factory.mktemp("synth-formats")
-    return {fmt: write_robot_trial(root / fmt, tiny_params(), fmt) for fmt in ("mcap", "ros1", "folder")}
+    return {fmt: write_robot_trial(root / fmt, tiny_params(), fmt) for fmt in ("mcap", "mcap-ros1", "ros1", "folder")}

@@ -17,7 +17,7 @@ def _run(*args: str) -> tuple[int, str]:
 
 
 def test_robot_trials_in_every_format(tmp_path: Path) -> None:
-    for fmt, suffix in (("mcap", ".mcap"), ("ros1", ".bag")):
+    for fmt, suffix in (("mcap", ".mcap"), ("mcap-ros1", ".mcap"), ("ros1", ".bag")):
         code, out = _run(
             "robot", str(tmp_path / fmt), "--trials", "2", "--format", fmt, "--frames", "3", "--scale", "0.2"
         )

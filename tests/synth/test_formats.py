@@ -83,6 +83,28 @@ def test_ros1_bag_opens_with_rosbags(tiny_recordings: dict[str, Path]) -> None:
     assert counts[T.color] == counts[T.color_info] == len(load_truth(tiny_recordings["ros1"]).color_stamp_ns)
 
 
+def test_mcap_ros1_holds_the_bag_messages(tiny_recordings: dict[str, Path]) -> None:
+    """Profile ros1; channels in message encoding ros1 with ROS 1 schema names and full
+    definitions; every message byte for byte the one the bag writer stores, log time 1.8 ms after the stamp."""
+    with Ros1Reader(tiny_recordings["ros1"] / "tiny.bag") as reader:
+        bag = {}
+        for conn, _stamp, raw in reader.messages():
+            bag.setdefault(conn.topic, []).append(bytes(raw))
+    messages: dict[str, list[bytes]] = {}
+    with open(tiny_recordings["mcap-ros1"] / "tiny.mcap", "rb") as f:
+        reader = make_reader(f)
+        assert reader.get_header().profile == "ros1"
+        for schema, channel, message in reader.iter_messages():
+            assert channel.message_encoding == "ros1" and schema is not None and schema.encoding == "ros1msg"
+            info = channel.topic in (T.color_info, T.thermal_info)
+            assert schema.name == ("sensor_msgs/CameraInfo" if info else "sensor_msgs/Image")
+            assert b"\nMSG: std_msgs/Header\n" in schema.data
+            msg = get_typestore(Stores.ROS1_NOETIC).deserialize_ros1(message.data, schema.name.replace("/", "/msg/"))
+            assert message.log_time == msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec + 1_800_000
+            messages.setdefault(channel.topic, []).append(bytes(message.data))
+    assert messages == bag
+
+
 def test_folder_layout(tiny_recordings: dict[str, Path]) -> None:
     trial = tiny_recordings["folder"]
     _meta(trial)
