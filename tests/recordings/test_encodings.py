@@ -269,7 +269,7 @@ def test_compressed_png_16bit_depth(tmp_path: Path) -> None:
     rec = _open(tmp_path, [bare, *default_streams(("color", "thermal"))])
     with pytest.raises(
         MissingStreamError,
-        match=re.escape("/camera/depth/compressed (CompressedImage 'png'): a color stream by its encoding, but color is"),
+        match=re.escape("/camera/depth/compressed (CompressedImage 'png'): a color stream by its encoding, but color"),
     ):
         rec.depth  # noqa: B018
     rec = open_recording(tmp_path / "hand.mcap", depth_topic="/camera/depth/compressed")

@@ -692,7 +692,7 @@ def test_folder_stream_names_and_override(folder: Path, recordings: dict[str, Re
     assert set(rec.streams) == {"depth", "thermal"}
     with pytest.raises(
         MissingStreamError,
-        match=re.escape("image streams not used:\n  - rgb (timestamps.csv stream): not a role name; read it as one with"),
+        match=re.escape("image streams not used:\n  - rgb (timestamps.csv stream): not a role name; read it as one"),
     ):
         rec.color  # noqa: B018
     with pytest.raises(

@@ -67,7 +67,7 @@ def test_an_image_channel_in_another_encoding_beside_readable_ones(tmp_path: Pat
     assert set(rec.streams) == {"color", "thermal"}
     with pytest.raises(MissingStreamError) as info:
         rec.depth  # noqa: B018
-    assert f"no depth stream; streams present: color from /camera/color/image_raw (rgb8), thermal from " in str(
+    assert "no depth stream; streams present: color from /camera/color/image_raw (rgb8), thermal from " in str(
         info.value
     )
     assert f"image topics not used:\n  - {_described(record)}\nname the topic to read with --depth-topic" in str(
