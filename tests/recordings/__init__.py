@@ -193,7 +193,7 @@ def ros1_bytes(msgtype: str, fields: dict[str, Any]) -> bytes:
     if "data" in rest:
         rest["data"] = np.frombuffer(rest["data"], np.uint8)
     if msgtype == CAMERA_INFO:
-        rest = {k.upper() if k in "dkrp" else k: v for k, v in rest.items()}
+        rest = {k.upper() if k in {"d", "k", "r", "p"} else k: v for k, v in rest.items()}
         rest.update({k: np.array(rest[k], np.float64) for k in "DKRP"})
         rest["roi"] = types["sensor_msgs/msg/RegionOfInterest"](**rest["roi"])
     return bytes(store.serialize_ros1(types[msgtype](header=hdr, **rest), msgtype))
