@@ -27,7 +27,13 @@ from tests.recordings import (
     msgdef,
     write_mcap,
 )
-from uwlpd.errors import CorruptRecordingError, MetadataError, NoImageStreamsError, RecordingError
+from uwlpd.errors import (
+    CorruptRecordingError,
+    MetadataError,
+    MissingStreamError,
+    NoImageStreamsError,
+    RecordingError,
+)
 from uwlpd.meta import RobotTrialMeta, parse_trial_meta
 from uwlpd.recordings import READERS, Recording, open_recording
 from uwlpd.recordings.cdr import (
@@ -45,7 +51,7 @@ from uwlpd.synth.robot import (
 )
 from uwlpd.synth.truth import load_truth
 
-FORMATS = ("mcap", "ros1", "folder")
+FORMATS = ("mcap", "mcap-ros1", "ros1", "folder")
 ROLES = ("color", "depth", "thermal")
 
 # --- one synthetic trial in every format -------------------------------------------------
@@ -121,7 +127,7 @@ def test_every_format_decodes_to_what_the_generator_rendered(
 
 def test_the_three_formats_agree(recordings: dict[str, Recording]) -> None:
     for role in ROLES:
-        for fmt in ("ros1", "folder"):
+        for fmt in ("mcap-ros1", "ros1", "folder"):
             np.testing.assert_array_equal(
                 recordings[fmt].streams[role].frames, recordings["mcap"].streams[role].frames
             )
@@ -138,7 +144,7 @@ def test_shapes_dtypes_and_names(fmt: str, trials: dict[str, Path], recordings: 
     h, w = meta.color_camera.height, meta.color_camera.width
     th, tw = meta.thermal_camera.height, meta.thermal_camera.width
     assert (w, h, tw, th) == (128, 96, 128, 102)
-    assert rec.format == fmt
+    assert rec.format == {"mcap-ros1": "mcap"}.get(fmt, fmt)
     assert rec.color.frames.shape == (9, h, w, 3) and rec.color.frames.dtype == np.uint8
     assert rec.depth.frames.shape == (11, h, w) and rec.depth.frames.dtype == np.uint16
     assert rec.thermal.frames.shape == (12, th, tw) and rec.thermal.frames.dtype == np.uint16
@@ -168,7 +174,7 @@ def test_color_stamps_are_the_truth_file_stamps(
     np.testing.assert_array_equal(recordings[fmt].color.stamps_ns, load_truth(trials[fmt]).color_stamp_ns)
 
 
-@pytest.mark.parametrize("fmt", ["mcap", "ros1"])
+@pytest.mark.parametrize("fmt", ["mcap", "mcap-ros1", "ros1"])
 def test_camera_info_gives_the_trial_yaml_cameras(
     fmt: str, trials: dict[str, Path], recordings: dict[str, Recording]
 ) -> None:
@@ -486,12 +492,18 @@ def test_override_that_is_not_an_image_topic_lists_them(tmp_path: Path, topic: s
         open_recording(path, depth_topic=topic)
 
 
-def test_missing_role_lists_the_image_topics(tmp_path: Path) -> None:
+def test_missing_role_names_the_streams_present(tmp_path: Path) -> None:
     path = write_mcap(tmp_path / "x.mcap", default_streams(("color", "depth")))
-    with pytest.raises(
-        RecordingError, match=rf"no thermal image stream found; image topics: {COLOR_TOPIC} \(rgb8\)"
-    ):
-        open_recording(path)
+    rec = open_recording(path)
+    assert set(rec.streams) == {"color", "depth"} and rec.unused == ()
+    with pytest.raises(MissingStreamError) as info:
+        rec.thermal  # noqa: B018
+    assert str(info.value) == (
+        f"{path}: no thermal stream; streams present: color from {COLOR_TOPIC} (rgb8), depth from {DEPTH_TOPIC} "
+        "(16UC1); image topics not used: none\nname the topic to read with --thermal-topic"
+    )
+    assert info.value.roles == ("thermal",)
+    assert isinstance(info.value, LookupError) and isinstance(info.value, RecordingError)
 
 
 def test_camera_info_is_matched_by_namespace(tmp_path: Path) -> None:
@@ -676,11 +688,18 @@ def test_folder_bad_header_and_empty_table(folder: Path) -> None:
 
 def test_folder_stream_names_and_override(folder: Path, recordings: dict[str, Recording]) -> None:
     _rewrite(folder, lambda lines: [line.replace("color,", "rgb,", 1) for line in lines])
+    rec = open_recording(folder)
+    assert set(rec.streams) == {"depth", "thermal"}
+    with pytest.raises(
+        MissingStreamError,
+        match=re.escape("image streams not used:\n  - rgb (timestamps.csv stream): not a role name; read it as one"),
+    ):
+        rec.color  # noqa: B018
     with pytest.raises(
         RecordingError,
         match=re.escape("no frames of stream 'color' in timestamps.csv; streams: depth, rgb, thermal"),
     ):
-        open_recording(folder)
+        open_recording(folder, color_topic="color")
     rec = open_recording(folder, color_topic="rgb")
     assert rec.color.topic == "rgb"
     np.testing.assert_array_equal(rec.color.frames, recordings["folder"].color.frames)
