@@ -14,11 +14,11 @@ from typing import Any
 import numpy as np
 import pytest
 
-from uwlpd.calib.calibrate import CalibrationResult, calibrate_path
+from uwlpd.calib.calibrate import calibrate_path
 from uwlpd.groundtruth import GroundTruthParams
 from uwlpd.ingest.trial import convert_recording
-from uwlpd.synth.calibration import BoardRecordingParams
-from uwlpd.synth.calibration import write_calibration_recording
+from uwlpd.meta.calibration import Calibration
+from uwlpd.synth.calibration import BoardRecordingParams, write_calibration_recording
 from uwlpd.synth.robot import random_trial_params, write_robot_trial
 from uwlpd.synth.scene import Phenomena
 from uwlpd.synth.truth import load_truth
@@ -43,7 +43,7 @@ class Scene:
 
 
 @pytest.fixture(scope="module")
-def calibration(tmp_path_factory: pytest.TempPathFactory) -> CalibrationResult:
+def calibration(tmp_path_factory: pytest.TempPathFactory) -> Calibration:
     board = write_calibration_recording(tmp_path_factory.mktemp("board"), BoardRecordingParams(scale=SCALE, poses=6))
     return calibrate_path(str(board))
 
@@ -61,7 +61,7 @@ def scenes(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     return paths
 
 
-def labels(recording: Path, calibration: CalibrationResult, **params: object) -> tuple[np.ndarray, np.ndarray]:
+def labels(recording: Path, calibration: Calibration, **params: object) -> tuple[np.ndarray, np.ndarray]:
     """(predicted, true) visible-liquid masks on the trial's frames."""
     converted = convert_recording(str(recording), calibration.meta, GroundTruthParams(**params))  # type: ignore[arg-type]
     return _with_truth(recording, converted.arrays)
@@ -88,7 +88,7 @@ def pooled_iou(pred: np.ndarray, true: np.ndarray) -> float:
     return float((pred & true).sum() / max((pred | true).sum(), 1))
 
 
-def test_accuracy_against_the_truth(scenes: dict[str, Path], calibration: CalibrationResult) -> None:
+def test_accuracy_against_the_truth(scenes: dict[str, Path], calibration: Calibration) -> None:
     """Every scene with liquid, each phenomenon with its step: cups into a bowl or a pan, and a
     mug into a mug (a small pool, a quarter of its liquid in the stream)."""
     ious = {}
@@ -101,7 +101,7 @@ def test_accuracy_against_the_truth(scenes: dict[str, Path], calibration: Calibr
     assert np.mean(list(ious.values())) >= 0.90 and min(ious.values()) >= 0.85, ious
 
 
-def test_registration_at_depth_earns_its_place(scenes: dict[str, Path], calibration: CalibrationResult) -> None:
+def test_registration_at_depth_earns_its_place(scenes: dict[str, Path], calibration: Calibration) -> None:
     """The 2 cm baseline: with the affine alone the pool's image is a pixel off and the thermal
     camera's view over the container's front lip is labelled as liquid on the lip."""
     assert calibration.meta.parallax_px_m is not None
@@ -111,7 +111,7 @@ def test_registration_at_depth_earns_its_place(scenes: dict[str, Path], calibrat
         assert without < with_step - 0.01
 
 
-def test_empty_trial_is_empty(scenes: dict[str, Path], calibration: CalibrationResult) -> None:
+def test_empty_trial_is_empty(scenes: dict[str, Path], calibration: Calibration) -> None:
     pred, true = labels(scenes["empty"], calibration)
     assert not true.any()
     assert float((pred == true).mean()) >= 0.99 and not pred.any()
@@ -119,14 +119,14 @@ def test_empty_trial_is_empty(scenes: dict[str, Path], calibration: CalibrationR
     assert float((without == true).mean()) < 0.99  # without onset the warmest things become "liquid"
 
 
-def test_table_removal_earns_its_place(scenes: dict[str, Path], calibration: CalibrationResult) -> None:
+def test_table_removal_earns_its_place(scenes: dict[str, Path], calibration: Calibration) -> None:
     base = mean_iou(*labels(scenes["plain"], calibration))
     with_step = mean_iou(*labels(scenes["spill"], calibration))
     without = mean_iou(*labels(scenes["spill"], calibration, use_table=False))
     assert without < with_step - 0.1 and with_step >= base - 0.02
 
 
-def test_depth_filter_earns_its_place(scenes: dict[str, Path], calibration: CalibrationResult) -> None:
+def test_depth_filter_earns_its_place(scenes: dict[str, Path], calibration: Calibration) -> None:
     base = mean_iou(*labels(scenes["plain"], calibration))
     with_step = mean_iou(*labels(scenes["lid"], calibration))
     without = mean_iou(*labels(scenes["lid"], calibration, use_depth_filter=False))
@@ -134,7 +134,7 @@ def test_depth_filter_earns_its_place(scenes: dict[str, Path], calibration: Cali
 
 
 @pytest.mark.parametrize("scene", ["plain", "person"])
-def test_onset_earns_its_place(scenes: dict[str, Path], calibration: CalibrationResult, scene: str) -> None:
+def test_onset_earns_its_place(scenes: dict[str, Path], calibration: Calibration, scene: str) -> None:
     """Late onset, alone and with a warm person in the background: frames before the liquid."""
     with_step = pooled_iou(*labels(scenes[scene], calibration))
     without = pooled_iou(*labels(scenes[scene], calibration, use_onset=False))
@@ -142,7 +142,7 @@ def test_onset_earns_its_place(scenes: dict[str, Path], calibration: Calibration
     assert with_step >= pooled_iou(*labels(scenes["plain"], calibration)) - 0.02
 
 
-def test_finding_a_moving_target_earns_its_place(scenes: dict[str, Path], calibration: CalibrationResult) -> None:
+def test_finding_a_moving_target_earns_its_place(scenes: dict[str, Path], calibration: Calibration) -> None:
     """A hand slides a shallow pan: its liquid lies near the table plane, so the table step keeps
     it only inside the target's hull, which must follow the pan."""
     with_step = mean_iou(*labels(scenes["moving"], calibration))

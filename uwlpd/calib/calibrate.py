@@ -65,6 +65,9 @@ class CalibrationParams(BaseModel):
     estimate_lenses: tuple[Camera, ...] = Field(
         (), description="Cameras whose intrinsics and distortion are estimated from the board views."
     )
+    camera_info: bool = Field(
+        True, description="Use the lens of a recording's CameraInfo where it has distortion coefficients."
+    )
     parallax: bool = Field(
         True, description="Fit the parallax of the cameras' baseline too, where every view has depth at its "
         "corners and the boards' depths span at least min_depth_span_m."
@@ -115,7 +118,7 @@ def calibrate(
     infos: dict[str, LensMeta] = {}
     for frame in frames:
         sizes = sizes or {"color": _size(frame.color), "thermal": _size(frame.thermal)}
-        infos = infos or _camera_info_lenses(frame)
+        infos = infos or (_camera_info_lenses(frame) if params.camera_info else {})
         report.views.append(frame.name)
         found = detect_view(frame, params.board)
         for camera, points in zip(CAMERAS, found, strict=True):
@@ -140,7 +143,7 @@ def calibrate(
                           reject_floor_px=params.reject_floor_px, inverse_depth=inverse_depth) for m in MAPPINGS}
     fit = fits[params.mapping]
     if not np.isfinite(fit.rmse_thermal_px) or fit.rmse_thermal_px > params.max_rmse_px:
-        raise CalibrationError(_poor_fit_message(where, params, fit, {n: undistorted[n] for n in fit.used}))
+        raise CalibrationError(_poor_fit_message(where, params, fit, {n: undistorted[n] for n in fit.used}, report))
     report.used, report.rejected = fit.used, fit.rejected
     for message in report.warnings:
         warnings.warn(f"{where}: {message}", CalibrationWarning, stacklevel=2)
@@ -205,8 +208,9 @@ def _names(names: list[str], limit: int = 8) -> str:
 
 
 def _poor_fit_message(where: str, params: CalibrationParams, fit: MapFit,
-                      views: Mapping[str, tuple[np.ndarray, np.ndarray]]) -> str:
-    head = (f"{where}: the {params.mapping} fit has RMSE {fit.rmse_thermal_px:.2f} thermal px "
+                      views: Mapping[str, tuple[np.ndarray, np.ndarray]], report: CalibrationReport) -> str:
+    head = (f"{where}: the board was found in both cameras in {len(report.found_both)} of {len(report.views)} "
+            f"views, but the {params.mapping} fit has RMSE {fit.rmse_thermal_px:.2f} thermal px "
             f"({fit.rmse_px:.2f} color px) over {len(fit.used)} views, above the limit of {params.max_rmse_px} "
             "thermal px (--max-rmse)")
     alone = {n: fit_frames({n: v}, mapping=params.mapping).rmse_thermal_px for n, v in views.items()}

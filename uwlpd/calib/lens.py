@@ -111,7 +111,7 @@ def estimate_lens(views: Sequence[np.ndarray], board: BoardSpec, size: tuple[int
     if not views:
         raise CalibrationError(f"cannot estimate the {camera} lens: no board views")
     warnings = []
-    flags = cv2.CALIB_ZERO_TANGENT_DIST | cv2.CALIB_FIX_K3 | cv2.CALIB_FIX_ASPECT_RATIO
+    flags = cv2.CALIB_ZERO_TANGENT_DIST | cv2.CALIB_FIX_K2 | cv2.CALIB_FIX_K3 | cv2.CALIB_FIX_ASPECT_RATIO
     if len(views) < MIN_LENS_VIEWS:
         flags |= cv2.CALIB_FIX_PRINCIPAL_POINT
         warnings.append(f"the {camera} lens is estimated from {len(views)} view(s) (fewer than {MIN_LENS_VIEWS}); "

@@ -163,13 +163,8 @@ def frames_from_recording(path: str, every: int = 1, topics: Mapping[str, str | 
     topics = topics or {}
     rec = open_recording(path, color_topic=topics.get("color"), depth_topic=topics.get("depth"),
                          thermal_topic=topics.get("thermal"))
-    missing = [role for role in ("color", "thermal") if role not in rec.streams]
-    if missing:
-        raise CalibrationError(
-            f"{path}: calibration needs color and thermal images; no {' or '.join(missing)} stream "
-            f"(streams: {', '.join(sorted(rec.streams)) or 'none'})"
-        )
-    color, thermal, depth = rec.streams["color"], rec.streams["thermal"], rec.streams.get("depth")
+    color, thermal = rec.require("color", "thermal")  # depth is optional
+    depth = rec.streams.get("depth")
     index, residual = nearest(color.stamps_ns, thermal.stamps_ns)
     depth_index, depth_residual = nearest(color.stamps_ns, depth.stamps_ns) if depth is not None else (None, None)
     tolerance = frame_period_ns(color.stamps_ns) // 2 if len(color) > 1 else np.iinfo(np.int64).max

@@ -28,6 +28,7 @@ from uwlpd.cli.common import UserError, handle_errors
               help="Thermal intrinsics + distortion: an OpenCV or ROS camera YAML.")
 @click.option("--color-camera", type=click.Path(exists=True, dir_okay=False), default=None,
               help="Color intrinsics + distortion: an OpenCV or ROS camera YAML.")
+@click.option("--ignore-camera-info", is_flag=True, help="Do not take lenses from the recording's CameraInfo.")
 @click.option("--no-parallax", is_flag=True, help="Fit the map alone, even where the views have depth.")
 @click.option("--color-topic", default=None, help="Color image topic (default: found by message type and encoding).")
 @click.option("--thermal-topic", default=None, help="Thermal image topic.")
@@ -38,7 +39,8 @@ from uwlpd.cli.common import UserError, handle_errors
               help="Detection sheet PNG (every view, corners, misses, residuals); default <stem>.detections.png.")
 @handle_errors
 def calibrate(source: str, output: str, board: str, max_rmse: float, min_frames: int, every: int, mapping: str,
-              estimate_lens: str | None, thermal_camera: str | None, color_camera: str | None, no_parallax: bool,
+              estimate_lens: str | None, thermal_camera: str | None, color_camera: str | None,
+              ignore_camera_info: bool, no_parallax: bool,
               color_topic: str | None, thermal_topic: str | None, depth_topic: str | None, overlay: str | None,
               sheet: str | None) -> None:
     """Fit the thermal-to-color map from a board recording or a folder of image pairs."""
@@ -55,7 +57,8 @@ def calibrate(source: str, output: str, board: str, max_rmse: float, min_frames:
         raise UserError(f"--board {board!r}: expected COLSxROWS inner corners, e.g. 9x6") from None
     estimate = {"thermal": ("thermal",), "color": ("color",), "both": ("color", "thermal")}.get(estimate_lens or "", ())
     params = CalibrationParams(board=spec, max_rmse_px=max_rmse, min_frames=min_frames, every=every,
-                               mapping=mapping, estimate_lenses=estimate, parallax=not no_parallax)  # type: ignore[arg-type]
+                               mapping=mapping, estimate_lenses=estimate, camera_info=not ignore_camera_info,
+                               parallax=not no_parallax)  # type: ignore[arg-type]
     lenses = {camera: read_camera_yaml(path) for camera, path in (("thermal", thermal_camera), ("color", color_camera))
               if path is not None}
     topics = {"color": color_topic, "thermal": thermal_topic, "depth": depth_topic}

@@ -59,6 +59,10 @@ class BoardRecordingParams(BaseModel):
         0.15, ge=0, description="The poses step from this much nearer than the working depth to it, m."
     )
     tilt_deg: float = Field(6.0, ge=0, description="Largest board tilt out of the image plane, degrees.")
+    spread: float = Field(
+        1.0, gt=0, le=3.0, description="How far from the centre the boards are placed, as a factor of the default "
+        "(larger reaches the image corners, as a lens calibration needs)."
+    )
     scale: float = Field(1.0, gt=0.05, le=2.0, description="Image size factor.")
     seed: int = Field(0, ge=0)
     noise: bool = Field(True, description="Sensor noise.")
@@ -106,7 +110,7 @@ def board_poses(params: BoardRecordingParams, rig: Rig, depth_m: float) -> list[
             break
         level = len(poses) / max(params.poses - 1, 1) - 1.0 if params.poses > 1 else 0.0
         z = depth_m + (level + 0.05 * rng.uniform(-1, 1)) * params.depth_span_m
-        xy = rng.uniform(-1, 1, size=2) * np.array([0.13, 0.09]) * z / 0.68
+        xy = rng.uniform(-1, 1, size=2) * np.array([0.13, 0.09]) * params.spread * z / 0.68
         tilt_x, tilt_y = (float(a) for a in rng.uniform(-1, 1, size=2) * params.tilt_deg)
         rot_c = _rot(tilt_x, tilt_y, float(rng.uniform(-10, 10)))
         rot_w = rig.color.rotation @ rot_c
