@@ -9,12 +9,13 @@ from uwlpd.meta import (
     DatasetInfo,
     RobotTrialMeta,
     SimTrialMeta,
+    ThermalRadiometry,
     parse_trial_meta,
 )
 from uwlpd.store import Dataset, DatasetWriter, Trial, create_dataset, open_dataset
 
 __all__ = [
     "FORMAT_VERSION", "CalibrationMeta", "Dataset", "DatasetInfo", "DatasetWriter", "RobotTrialMeta",
-    "SimTrialMeta", "Trial", "UwlpdError", "__version__", "create_dataset", "open_dataset",
+    "SimTrialMeta", "ThermalRadiometry", "Trial", "UwlpdError", "__version__", "create_dataset", "open_dataset",
     "parse_trial_meta",
 ]

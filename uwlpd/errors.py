@@ -27,6 +27,15 @@ class InvalidTrialIdError(MetadataError):
     """A trial or calibration id does not match ``^[A-Za-z0-9][A-Za-z0-9_.-]{0,127}$``."""
 
 
+class RadiometryError(MetadataError):
+    """A thermal radiometry profile is malformed: an unknown preset, a scale that is not a
+    positive number, a relative profile with a scale."""
+
+
+class NoTemperatureError(UwlpdError, ValueError):
+    """A temperature was asked of thermal counts whose radiometry is ``relative`` (no scale)."""
+
+
 # --- format and store -------------------------------------------------------------------
 
 
@@ -273,6 +282,11 @@ class CalibrationError(UwlpdError, ValueError):
 
 class GroundTruthError(UwlpdError, ValueError):
     """A ground-truth step cannot run on a trial (e.g. no table plane found)."""
+
+
+class ThermalBitDepthError(GroundTruthError):
+    """Ground truth was asked of 8-bit thermal frames with a temperature scale; 8-bit thermal
+    images (display output) carry no temperature, only the ``relative`` profile fits them."""
 
 
 # --- ingest -----------------------------------------------------------------------------

@@ -51,7 +51,8 @@ def trial_panel(dataset: Dataset, trial: Trial, frame: int) -> np.ndarray:
         panels.append(_label(colorize(depth, seen, float(lo), float(hi), cv2.COLORMAP_VIRIDIS), "depth"))
     if "thermal" in trial.arrays and trial.meta.calibration_id in dataset.calibration_ids:
         thermal_map = ThermalMap.from_meta(dataset.calibrations[trial.meta.calibration_id].meta)
-        thermal = np.asarray(trial.thermal_c(frame))
+        relative = not trial.thermal_radiometry.has_temperature  # counts only: shown as counts
+        thermal = np.asarray(trial.thermal[frame], np.float32) if relative else np.asarray(trial.thermal_c(frame))
         if thermal_map.parallax is not None and "depth" in trial.arrays:  # each pixel at its own depth
             whole = (0, 0, color.shape[1], color.shape[0])
             temps = BoxRegistration(thermal, trial.depth[frame], thermal_map, whole).values
@@ -60,7 +61,7 @@ def trial_panel(dataset: Dataset, trial: Trial, frame: int) -> np.ndarray:
         valid = trial.labels["valid"][frame] if "valid" in trial.labels else np.ones(temps.shape, bool)
         lo, hi = np.percentile(temps[valid.astype(bool)], [1, 99.9]) if valid.any() else (0.0, 1.0)
         panels.append(_label(colorize(temps, valid, float(lo), float(hi), cv2.COLORMAP_INFERNO),
-                             f"thermal {lo:.0f}-{hi:.0f} C"))
+                             f"thermal {lo:.0f}-{hi:.0f} {'counts' if relative else 'C'}"))
     return np.concatenate(panels, axis=1)
 
 

@@ -78,7 +78,7 @@ def test_one_pass_equals_the_pure_steps(use_onset: bool, onset_frame: int | None
     affine = np.array([[1.02, 0.01, 1.5], [-0.01, 0.98, -1.0]])
     valid = valid_mask(affine, (32, 24), (30, 22))
     params = GroundTruthParams(use_onset=use_onset)
-    found = liquid_candidates(thermal, affine, valid, params, to_celsius=(0.01, -273.15), onset_frame=onset_frame)
+    found = liquid_candidates(thermal, affine, valid, params, onset_frame=onset_frame)
     registered = register(thermal, affine, (30, 22))
     mins, maxs = frame_ranges(registered, valid)
     onset = onset_frame if onset_frame is not None else detect_onset(maxs * 0.01 - 273.15, 50.0)

@@ -69,17 +69,23 @@ def calibrate(source: str, output: str, board: str, max_rmse: float, min_frames:
 @click.option("--color-topic", default=None, help="Color image topic (default: found by message type and encoding).")
 @click.option("--depth-topic", default=None, help="Depth image topic.")
 @click.option("--thermal-topic", default=None, help="Thermal image topic.")
+@click.option("--thermal-radiometry", "radiometry", default=None, metavar="PROFILE",
+              help="How thermal counts map to temperature, for every recording (overrides trial.yaml's "
+                   "thermal_radiometry; default centikelvin): centikelvin, decikelvin, optris-ros, relative "
+                   "or linear:SCALE_K_PER_COUNT,OFFSET_K.")
 @handle_errors
 def ingest(recordings: tuple[str, ...], calibration: str, output: str, fmt: str | None, workers: int,
            scheduler: str | None, keep_going: bool, resume: bool, overwrite: bool, color_topic: str | None,
-           depth_topic: str | None, thermal_topic: str | None) -> None:
+           depth_topic: str | None, thermal_topic: str | None, radiometry: str | None) -> None:
     """Convert RECORDINGS (MCAP, ROS 1 bags, folder captures) into a labelled dataset."""
     from uwlpd.ingest.batch import IngestOptions
     from uwlpd.ingest.batch import ingest as run
+    from uwlpd.meta.radiometry import parse_radiometry
 
     options = IngestOptions(format=fmt, workers=workers, scheduler=scheduler, keep_going=keep_going,
                             resume=resume, overwrite=overwrite,
-                            topics={"color": color_topic, "depth": depth_topic, "thermal": thermal_topic})
+                            topics={"color": color_topic, "depth": depth_topic, "thermal": thermal_topic},
+                            thermal_radiometry=None if radiometry is None else parse_radiometry(radiometry))
     with tqdm(total=len(recordings), desc="ingest", unit="trial", disable=None) as bar:
         try:
             report = run(recordings, calibration, output, options, progress=lambda _o: bar.update())

@@ -16,6 +16,7 @@ import numpy as np
 from uwlpd.calib.register import register_into
 from uwlpd.groundtruth import normalize as norm
 from uwlpd.groundtruth.params import GroundTruthParams
+from uwlpd.meta.radiometry import CENTIKELVIN, ThermalRadiometry
 from uwlpd.recordings.sync import Frames
 
 
@@ -35,12 +36,14 @@ class Candidates:
 
 
 def liquid_candidates(thermal: Frames, affine: np.ndarray, valid: np.ndarray, params: GroundTruthParams, *,
-                      to_celsius: tuple[float, float], onset_frame: int | None = None) -> Candidates:
+                      radiometry: ThermalRadiometry = CENTIKELVIN, onset_frame: int | None = None) -> Candidates:
     """Register, normalize and threshold every frame (steps 1-3 of docs/pipeline.md).
 
     Args:
         thermal: (T, h, w) thermal values. affine: 2x3 thermal -> color. valid: (H, W) bool.
-        to_celsius: ``(scale_factor, add_offset)`` of the values, for the onset temperature.
+        radiometry: how the values map to temperature: a linear profile finds the onset at
+            ``params.onset_c``; a relative one by :func:`normalize.relative_onset`, once every
+            frame's range is known.
         onset_frame: the onset given by the recording, overriding detection.
     """
     n, (h, w) = len(thermal), valid.shape
@@ -50,7 +53,9 @@ def liquid_candidates(thermal: Frames, affine: np.ndarray, valid: np.ndarray, pa
     liquid = np.zeros((n, h, w), bool)
     mins, maxs, cut = np.empty(n), np.empty(n), np.full(n, np.inf)
     onset = onset_frame
-    scale, offset = to_celsius
+    # relative counts: every frame is thresholded at its own range, the onset is found at the end
+    online = radiometry.has_temperature or onset is not None
+    to_c = radiometry.cf_scale_offset() if radiometry.has_temperature else (1.0, 0.0)
 
     def threshold(t: int, lo: float, hi: float) -> None:
         cut[t] = norm.cut_values(np.array([lo]), np.array([hi]), params.threshold, np.dtype(dtype))[0]
@@ -61,12 +66,17 @@ def liquid_candidates(thermal: Frames, affine: np.ndarray, valid: np.ndarray, pa
     for t in range(n):
         register_into(thermal[t], affine, buffer)
         mins[t], maxs[t], _, _ = cv2.minMaxLoc(buffer, mask)
-        if onset is None and maxs[t] * scale + offset > params.onset_c:
+        if onset is None and online and maxs[t] * to_c[0] + to_c[1] > params.onset_c:
             onset = t
-        if params.use_onset and (onset is None or t < onset):
+        if params.use_onset and online and (onset is None or t < onset):
             waiting.append(t)
         else:
             threshold(t, mins[t], maxs[t])
+    if not online and n:
+        onset = norm.relative_onset(mins, maxs, params.onset_fraction, params.onset_rise)
+        waiting = list(range(onset if onset is not None else n)) if params.use_onset else []
+        liquid[waiting] = False
+        cut[waiting] = np.inf
     if params.use_onset and onset is not None and onset < n:
         for t in waiting:  # before the onset: the onset frame's range
             register_into(thermal[t], affine, buffer)

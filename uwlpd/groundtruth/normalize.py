@@ -38,6 +38,34 @@ def detect_onset(maxs_c: np.ndarray, onset_c: float) -> int | None:
     return int(above[0]) if above.size else None
 
 
+def relative_onset(mins: np.ndarray, maxs: np.ndarray, fraction: float, rise: float) -> int | None:
+    """Liquid onset of counts with no temperature scale (relative radiometry).
+
+    With ``lo`` the median of the frame minima (the background) and ``top`` the trial's
+    hottest value, the onset is the first frame whose maximum exceeds
+    ``lo + fraction * (top - lo)``, provided something hotter than anything in the first frame
+    entered the scene: ``top - maxs[0] > rise * (top - lo)`` (else ``None``, as for an empty
+    source). Both tests compare differences of values, so any increasing affine map of the
+    counts gives the same onset.
+
+    Args:
+        mins, maxs: (T,) per-frame min and max over the valid pixels, any unit.
+        fraction: where between background and hottest the onset lies, 0-1.
+        rise: how far above the first frame's hottest value the trial's must reach, as a
+            fraction of ``top - lo``.
+
+    >>> relative_onset(np.array([20.0, 20, 20, 20]), np.array([30.0, 30, 55, 56]), 0.8, 0.1)
+    2
+    >>> relative_onset(np.array([20.0, 20, 20]), np.array([47.0, 47.2, 47.1]), 0.8, 0.1) is None
+    True
+    """
+    lo, top = float(np.median(mins)), float(np.max(maxs))
+    span = top - lo
+    if span <= 0 or top - float(maxs[0]) <= rise * span:
+        return None
+    return detect_onset(maxs, lo + fraction * span)
+
+
 def onset_ranges(mins: np.ndarray, maxs: np.ndarray, onset: int) -> tuple[np.ndarray, np.ndarray]:
     """Normalization range of each frame: its own, or the onset frame's before ``onset``."""
     lo, hi = mins.astype(np.float64).copy(), maxs.astype(np.float64).copy()

@@ -20,6 +20,19 @@ class GroundTruthParams(BaseModel):
         "leaves the lip at >= 55 C; skin (<= 37 C), a lid warmed by the previous trial and water that "
         "soaked into the towel and cooled (<= 48 C) stay below it.",
     )
+    onset_fraction: float = Field(
+        0.8, gt=0, lt=1,
+        description="Relative radiometry (no temperature) only: onset is the first frame whose hottest valid "
+        "pixel lies this far from the background (median frame minimum) to the trial's hottest pixel. In the "
+        "synthetic scenes 50 C sits at 0.82 and a warm lid at 0.74 of that span; with water leaving the lip "
+        "at 60-70 C in a 22 C room, a 48 C lid sits at 0.6-0.7.",
+    )
+    onset_rise: float = Field(
+        0.1, ge=0, lt=1,
+        description="Relative radiometry only: a trial has an onset only where its hottest pixel exceeds the "
+        "first frame's by this fraction of that span (something hotter entered the scene); an empty source "
+        "stays below (0.01 in the synthetic scenes, 0.25 for hot water over a warm lid).",
+    )
     use_parallax: bool = Field(
         True, description="Register candidate liquid pixels at their own depth where the calibration measured "
         "the parallax of the cameras' baseline."

@@ -15,9 +15,9 @@ from uwlpd.groundtruth.depth_filter import depth_filter
 from uwlpd.groundtruth.parallax import register_at_depth
 from uwlpd.groundtruth.params import GroundTruthParams
 from uwlpd.groundtruth.table import PlaneFit, drop_table, find_target, fit_table_plane, median_depth
+from uwlpd.meta.radiometry import CENTIKELVIN, ThermalRadiometry
 from uwlpd.meta.trial import CameraModel
 from uwlpd.recordings.sync import Frames
-from uwlpd.store.layout import THERMAL_ADD_OFFSET, THERMAL_SCALE_FACTOR
 
 
 @dataclass
@@ -29,7 +29,8 @@ class GroundTruthInputs:
         thermal: (T, h, w) uint16 thermal counts in the thermal camera's pixels.
         thermal_map: the calibration's thermal -> color map; with its parallax, pixels are also
             registered at their own depth. camera: color intrinsics.
-        scale_factor, add_offset: radiometry, deg C = counts * scale_factor + add_offset.
+        radiometry: how the counts map to temperature; with ``relative`` the onset is found by
+            relative criteria (docs/pipeline.md).
         moving_target: find the target per frame (high motion) instead of once.
         onset_frame: onset given by the recording, overriding detection.
         near_m: depth filter distance the trial asks for.
@@ -39,8 +40,7 @@ class GroundTruthInputs:
     thermal: Frames
     thermal_map: ThermalMap
     camera: CameraModel
-    scale_factor: float = THERMAL_SCALE_FACTOR
-    add_offset: float = THERMAL_ADD_OFFSET
+    radiometry: ThermalRadiometry = CENTIKELVIN
     moving_target: bool = False
     onset_frame: int | None = None
     near_m: float | None = None
@@ -89,7 +89,7 @@ def ground_truth(inputs: GroundTruthInputs, params: GroundTruthParams | None = N
     if not valid.any():
         raise GroundTruthError(f"{where}: the calibration maps no thermal pixel into the color image")
     found = liquid_candidates(inputs.thermal, affine, valid, params,
-                              to_celsius=(inputs.scale_factor, inputs.add_offset), onset_frame=inputs.onset_frame)
+                              radiometry=inputs.radiometry, onset_frame=inputs.onset_frame)
     liquid, onset = found.liquid, found.onset
     lap("register+normalize+threshold")
     steps: dict[str, np.ndarray] = {}

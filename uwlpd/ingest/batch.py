@@ -23,6 +23,7 @@ from uwlpd.groundtruth import GroundTruthParams
 from uwlpd.ingest.trial import convert_recording
 from uwlpd.meta.calibration import CalibrationMeta
 from uwlpd.meta.dataset import DatasetInfo
+from uwlpd.meta.radiometry import ThermalRadiometry
 from uwlpd.recordings.base import read_sidecar
 from uwlpd.store import layout
 from uwlpd.store.backend import detect_format
@@ -79,16 +80,19 @@ class IngestOptions:
     params: GroundTruthParams = field(default_factory=GroundTruthParams)
     info: DatasetInfo | None = None
     topics: dict[str, str | None] = field(default_factory=dict)
+    thermal_radiometry: ThermalRadiometry | None = None
+    """Overrides every recording's trial.yaml ``thermal_radiometry`` (``None``: theirs, else centikelvin)."""
 
 
 def ingest_one(path: str, dataset_url: str, calibration: CalibrationMeta, params: GroundTruthParams,
-               overwrite: bool, topics: dict[str, str | None]) -> TrialOutcome:
+               overwrite: bool, topics: dict[str, str | None],
+               radiometry: ThermalRadiometry | None = None) -> TrialOutcome:
     """Convert one recording and write its trial (runs in a worker)."""
     start = time.perf_counter()
     try:
         with DatasetWriter.open(dataset_url) as writer:
             converted = convert_recording(path, calibration, params, vocabulary=writer.info.vocabulary,
-                                          topics=topics)
+                                          topics=topics, radiometry=radiometry)
             write_start = time.perf_counter()
             writer.add_trial(converted.meta, converted.arrays, overwrite=overwrite)
         timings = {**converted.timings_s, "write": time.perf_counter() - write_start}
@@ -182,7 +186,7 @@ def _plan(paths: list[str], url: str, options: IngestOptions) -> tuple[list[str]
 
 
 def _run(paths: list[str], url: str, meta: CalibrationMeta, options: IngestOptions) -> Iterator[TrialOutcome]:
-    args = (url, meta, options.params, options.overwrite, options.topics)
+    args = (url, meta, options.params, options.overwrite, options.topics, options.thermal_radiometry)
     if options.scheduler:
         yield from _run_dask(paths, args, options.scheduler)
     elif options.workers <= 1 or len(paths) <= 1:
@@ -235,7 +239,7 @@ def _ingest_via_zarr(paths: list[str], calibration_path: str, url: str, options:
         todo = [p for p in paths if _sidecar_id(p) not in done]
         stage_options = IngestOptions(format="zarr", workers=options.workers, scheduler=options.scheduler,
                                       keep_going=options.keep_going, params=options.params, info=info,
-                                      topics=options.topics)
+                                      topics=options.topics, thermal_radiometry=options.thermal_radiometry)
         failure: IngestError | None = None
         try:
             report = ingest(todo, calibration_path, stage_url, stage_options, progress)

@@ -14,13 +14,13 @@ import numpy as np
 
 from uwlpd import __version__
 from uwlpd.calib.fit import ThermalMap
-from uwlpd.errors import CalibrationError, MetadataError
+from uwlpd.errors import CalibrationError, MetadataError, ThermalBitDepthError
 from uwlpd.groundtruth import GroundTruthInputs, GroundTruthParams, ground_truth
 from uwlpd.meta.calibration import CalibrationMeta
+from uwlpd.meta.radiometry import CENTIKELVIN, ThermalRadiometry, parse_radiometry
 from uwlpd.meta.trial import CameraModel, InputDigest, Provenance, RobotTrialMeta, parse_trial_meta
 from uwlpd.recordings import Recording, open_recording
 from uwlpd.recordings.sync import Frames, reindexed, synchronise
-from uwlpd.store.layout import THERMAL_ADD_OFFSET, THERMAL_SCALE_FACTOR
 
 GROUND_TRUTH_STEPS = ("register", "normalize", "threshold", "parallax", "table", "depth_filter")
 
@@ -64,6 +64,9 @@ def trial_meta_of(recording: Recording, vocabulary: dict[str, list[str | int]] |
         raise MetadataError(f"{recording.path}: no trial.yaml (TrialMeta) next to the recording")
     data: dict[str, Any] = dict(recording.sidecar)
     data.setdefault("domain", "robot")
+    if isinstance(data.get("thermal_radiometry"), str):  # a preset name or linear:SCALE,OFFSET
+        where = f"{recording.path}: trial.yaml thermal_radiometry"
+        data["thermal_radiometry"] = parse_radiometry(data["thermal_radiometry"], where).model_dump(mode="json")
     for role in ("color", "thermal"):
         if f"{role}_camera" not in data and role in recording.cameras:
             data[f"{role}_camera"] = recording.cameras[role].model_dump(mode="json")
@@ -78,30 +81,37 @@ def trial_meta_of(recording: Recording, vocabulary: dict[str, list[str | int]] |
 def convert_recording(
     path: str, calibration: CalibrationMeta, params: GroundTruthParams | None = None, *,
     vocabulary: dict[str, list[str | int]] | None = None, topics: dict[str, str | None] | None = None,
+    radiometry: ThermalRadiometry | None = None,
 ) -> ConvertedTrial:
     """Read, synchronise and label one robot recording.
 
     ``topics`` overrides the stream choice: ``{"color": "/cam/rgb", "depth": None, ...}``.
+    ``radiometry`` overrides trial.yaml's ``thermal_radiometry`` (default centikelvin); the
+    profile used is recorded in the trial's metadata and provenance.
 
     Raises:
-        RecordingError (and subclasses), MetadataError, GroundTruthError.
+        RecordingError (and subclasses), MetadataError, GroundTruthError (ThermalBitDepthError:
+        8-bit thermal frames with a profile that is not relative).
     """
     params = params or GroundTruthParams()
     with ThreadPoolExecutor(1, thread_name_prefix="uwlpd-digest") as pool:
         digests = pool.submit(digest_inputs, path)  # hashed while the recording is decoded and labelled
-        return _convert(path, calibration, params, vocabulary, topics or {}, digests)
+        return _convert(path, calibration, params, vocabulary, topics or {}, radiometry, digests)
 
 
 def _convert(path: str, calibration: CalibrationMeta, params: GroundTruthParams,
              vocabulary: dict[str, list[str | int]] | None, topics: dict[str, str | None],
-             digests: Future[list[InputDigest]]) -> ConvertedTrial:
+             radiometry: ThermalRadiometry | None, digests: Future[list[InputDigest]]) -> ConvertedTrial:
     timings: dict[str, float] = {}
     start = time.perf_counter()
     recording = open_recording(path, color_topic=topics.get("color"), depth_topic=topics.get("depth"),
                                thermal_topic=topics.get("thermal"))
     meta = trial_meta_of(recording, vocabulary)
+    profile = radiometry or meta.thermal_radiometry or CENTIKELVIN
+    meta = meta.model_copy(update={"thermal_radiometry": profile})
     timings["decode"] = time.perf_counter() - start
     _check_sizes(recording, calibration)
+    check_bit_depth(recording, meta.trial_id, profile)
     sync = synchronise(recording)
     color = reindexed(recording.color.frames, sync.color)
     depth = reindexed(recording.depth.frames, sync.depth)
@@ -113,7 +123,8 @@ def _convert(path: str, calibration: CalibrationMeta, params: GroundTruthParams,
     provenance = Provenance(
         uwlpd_version=__version__, created=dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
         inputs=digests.result(), calibration_id=calibration.calibration_id,
-        groundtruth=params.model_dump(mode="json"), steps=_steps(params, calibration),
+        groundtruth={**params.model_dump(mode="json"), "thermal_radiometry": profile.as_text()},
+        steps=_steps(params, calibration),
     )
     meta = meta.model_copy(update={"calibration_id": calibration.calibration_id, "provenance": provenance,
                                    "quality": quality})
@@ -133,6 +144,26 @@ def _check_sizes(recording: Recording, calibration: CalibrationMeta) -> None:
         )
 
 
+def check_bit_depth(recording: Recording, trial_id: str, radiometry: ThermalRadiometry) -> None:
+    """Refuse ground truth from 8-bit thermal frames unless the profile is ``relative``.
+
+    8-bit thermal images are a display rendering (each frame or the camera stretches the
+    scene to 0-255), so their values are no temperature, and a temperature scale would put the
+    onset at a meaningless 50 C.
+
+    Raises:
+        ThermalBitDepthError: naming the recording, the trial and what to pass.
+    """
+    stream = recording.thermal
+    if stream.source_dtype == "uint8" and radiometry.has_temperature:
+        raise ThermalBitDepthError(
+            f"{recording.path} (trial {trial_id!r}): thermal stream {stream.topic!r} holds 8-bit frames, which "
+            f"carry no temperature, but the thermal radiometry is {radiometry.describe()}; ground truth from 8-bit "
+            "thermal needs the relative profile: pass --thermal-radiometry relative (or set "
+            "thermal_radiometry: relative in trial.yaml)"
+        )
+
+
 def _size(size: list[int]) -> str:
     return f"{size[0]}x{size[1]}"
 
@@ -143,7 +174,7 @@ def _inputs(
     camera: CameraModel = meta.color_camera  # type: ignore[assignment]
     return GroundTruthInputs(
         depth_mm=depth, thermal=counts, thermal_map=ThermalMap.from_meta(calibration), camera=camera,
-        scale_factor=THERMAL_SCALE_FACTOR, add_offset=THERMAL_ADD_OFFSET,
+        radiometry=meta.thermal_radiometry or CENTIKELVIN,
         moving_target=meta.variables.motion == "high", onset_frame=meta.onset_frame, near_m=meta.near_m,
     )
 

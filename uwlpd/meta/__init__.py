@@ -3,6 +3,7 @@
 from uwlpd.meta.base import ID_PATTERN, StrictModel, check_id, validate_model
 from uwlpd.meta.calibration import BoardSpec, CalibrationMeta
 from uwlpd.meta.dataset import DatasetInfo
+from uwlpd.meta.radiometry import CENTIKELVIN, PRESETS, RELATIVE, ThermalRadiometry, parse_radiometry
 from uwlpd.meta.trial import (
     CameraModel,
     InputDigest,
@@ -19,8 +20,8 @@ from uwlpd.meta.trial import (
 from uwlpd.meta.version import FORMAT_VERSION, check_format_version
 
 __all__ = [
-    "FORMAT_VERSION", "ID_PATTERN", "BoardSpec", "CalibrationMeta", "CameraModel", "DatasetInfo",
-    "InputDigest", "Provenance", "Quality", "RobotTrialMeta", "RobotVariables", "SimTrialMeta",
-    "SimVariables", "StrictModel", "TrialMeta", "check_format_version", "check_id",
-    "parse_trial_meta", "validate_model", "variable_names",
+    "CENTIKELVIN", "FORMAT_VERSION", "ID_PATTERN", "PRESETS", "RELATIVE", "BoardSpec", "CalibrationMeta",
+    "CameraModel", "DatasetInfo", "InputDigest", "Provenance", "Quality", "RobotTrialMeta", "RobotVariables",
+    "SimTrialMeta", "SimVariables", "StrictModel", "ThermalRadiometry", "TrialMeta", "check_format_version",
+    "check_id", "parse_radiometry", "parse_trial_meta", "validate_model", "variable_names",
 ]

@@ -8,6 +8,7 @@ from pydantic import Field, TypeAdapter, ValidationError, ValidationInfo, field_
 
 from uwlpd.errors import MetadataError
 from uwlpd.meta.base import StrictModel, check_id, format_validation_error, vocabulary_from
+from uwlpd.meta.radiometry import ThermalRadiometry
 from uwlpd.meta.vocab import ROBOT_VOCABULARY, SIM_VOCABULARY, allowed_values, check_value
 
 Scalar = str | int | float | bool | None
@@ -109,7 +110,8 @@ class Provenance(StrictModel):
     inputs: list[InputDigest] = Field(default_factory=list)
     calibration_id: str | None = None
     groundtruth: dict[str, Scalar] = Field(
-        default_factory=dict, description="Every ground-truth parameter used, by name."
+        default_factory=dict, description="Every ground-truth parameter used, by name, and the thermal "
+        "radiometry the counts were read with (thermal_radiometry: 'relative' or 'linear:SCALE_K,OFFSET_K')."
     )
     steps: list[str] = Field(default_factory=list, description="Ground-truth steps applied, in order.")
 
@@ -148,6 +150,11 @@ class RobotTrialMeta(_TrialMetaBase):
 
     domain: Literal["robot"] = "robot"
     variables: RobotVariables
+    thermal_radiometry: ThermalRadiometry | None = Field(
+        None, description="How the thermal counts map to temperature (`uwlpd ingest --thermal-radiometry` "
+        "overrides trial.yaml's). Absent: the thermal array's CF attributes say, centikelvin by default "
+        "(trials written before profiles were recorded)."
+    )
 
 
 class SimTrialMeta(_TrialMetaBase):
@@ -191,6 +198,6 @@ def variable_names(domain: str) -> list[str]:
 
 __all__ = [
     "CameraModel", "InputDigest", "Provenance", "Quality", "RobotTrialMeta", "RobotVariables",
-    "SimTrialMeta", "SimVariables", "TrialMeta", "allowed_values", "parse_trial_meta",
+    "SimTrialMeta", "SimVariables", "ThermalRadiometry", "TrialMeta", "allowed_values", "parse_trial_meta",
     "variable_names",
 ]

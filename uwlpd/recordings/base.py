@@ -33,6 +33,8 @@ class ImageStream:
         encoding: encoding as recorded (``rgb8``, ``16UC1``, ``png``, ...).
         stamps_ns: (N,) int64 sensor stamps, ns since the epoch, increasing.
         frames: (N, H, W, 3) uint8 RGB, (N, H, W) uint16 mm, or (N, h, w) uint16 counts.
+        source_dtype: dtype of the images as decoded, before conversion (``"uint8"`` for 8-bit
+            thermal images, whose counts carry no temperature); ``None`` where not known.
     """
 
     role: str
@@ -40,6 +42,7 @@ class ImageStream:
     encoding: str
     stamps_ns: np.ndarray
     frames: np.ndarray
+    source_dtype: str | None = None
 
     def __len__(self) -> int:
         return int(self.stamps_ns.shape[0])

@@ -23,11 +23,14 @@ def decode_stream(role: str, topic: str, msgtype: str, messages: Sequence[ImageH
     """Decode every message of one topic into frames of the dataset's dtype for ``role``."""
     at = f"{where} topic {topic}"
     frames = []
+    source = ""  # the decoded dtype of the first frame: 8-bit thermal has no temperature
     for msg in messages:
         if msgtype == COMPRESSED:
             image = compressed_image(msg.data, msg.encoding, at)
         else:
             image = raw_image(msg.data, msg.height, msg.width, msg.encoding, msg.step, msg.bigendian, at)
+        source = source or str(image.dtype)
         frames.append(convert(role, image, "rgb8" if msgtype == COMPRESSED else msg.encoding))
     stamps, ordered = sort_by_stamp([m.stamp_ns for m in messages], frames)
-    return ImageStream(role, topic, messages[0].encoding if messages else "", stamps, stack_frames(ordered, at))
+    return ImageStream(role, topic, messages[0].encoding if messages else "", stamps, stack_frames(ordered, at),
+                       source or None)

@@ -67,6 +67,7 @@ def _rows(path: str) -> dict[str, list[tuple[int, str]]]:
 
 def _read_stream(root: str, role: str, name: str, entries: list[tuple[int, str]]) -> ImageStream:
     frames = []
+    source = ""  # the decoded dtype of the first frame: 8-bit thermal has no temperature
     for _stamp, rel in entries:
         full = os.path.normpath(os.path.join(root, rel))
         if not full.startswith(os.path.normpath(root) + os.sep):
@@ -76,7 +77,8 @@ def _read_stream(root: str, role: str, name: str, entries: list[tuple[int, str]]
             raise CorruptRecordingError(f"{full}: missing or not a readable image")
         if image.ndim == 3:
             image = cv2.cvtColor(image, cv2.COLOR_BGRA2RGB if image.shape[2] == 4 else cv2.COLOR_BGR2RGB)
+        source = source or str(image.dtype)
         frames.append(convert(role, np.asarray(image), "rgb8"))
     stamps, ordered = sort_by_stamp([s for s, _ in entries], frames)
     ext = os.path.splitext(entries[0][1])[1].lstrip(".")
-    return ImageStream(role, name, ext, stamps, stack_frames(ordered, f"{root} stream {name}"))
+    return ImageStream(role, name, ext, stamps, stack_frames(ordered, f"{root} stream {name}"), source or None)

@@ -15,12 +15,14 @@ from uwlpd.errors import (
     CalibrationNotFoundError,
     LayoutError,
     MetadataError,
+    NoTemperatureError,
     ReadOnlyError,
     TrialNotFoundError,
 )
 from uwlpd.meta.base import drop_unknown, validate_model
 from uwlpd.meta.calibration import CalibrationMeta
 from uwlpd.meta.dataset import DatasetInfo
+from uwlpd.meta.radiometry import ThermalRadiometry
 from uwlpd.meta.trial import RobotTrialMeta, SimTrialMeta, parse_trial_meta
 from uwlpd.meta.version import is_newer_minor
 from uwlpd.store import layout
@@ -157,12 +159,26 @@ class Trial:
     def thermal(self) -> LazyArray:
         return self["thermal"]
 
+    @property
+    def thermal_radiometry(self) -> ThermalRadiometry:
+        """How the thermal counts map to temperature, from the thermal array's CF attributes
+        (centikelvin where they say nothing: trials written before profiles were recorded)."""
+        return layout.radiometry_of_attrs(self.thermal.attrs, f"trial {self.id!r} array 'thermal'")
+
     def thermal_c(self, frames: Any = slice(None)) -> np.ndarray:
-        """Thermal frames in degrees Celsius (float32), using the array's radiometry attrs."""
-        array = self.thermal
-        scale = float(array.attrs.get("scale_factor", layout.THERMAL_SCALE_FACTOR))
-        offset = float(array.attrs.get("add_offset", layout.THERMAL_ADD_OFFSET))
-        return (array[frames].astype(np.float32) * np.float32(scale) + np.float32(offset)).astype(np.float32)
+        """Thermal frames in degrees Celsius (float32): ``counts * scale_factor + add_offset``.
+
+        Raises:
+            NoTemperatureError: the trial's radiometry is ``relative`` (``trial.thermal[frames]``
+                gives the raw counts).
+        """
+        radiometry = self.thermal_radiometry
+        if not radiometry.has_temperature:
+            raise NoTemperatureError(
+                f"trial {self.id!r}: the thermal radiometry is relative (counts with no temperature scale), so "
+                "there is no temperature; read the raw counts with trial.thermal[frames]"
+            )
+        return radiometry.celsius(self.thermal[frames])
 
     def __repr__(self) -> str:
         return f"<Trial {self.id} {self.domain} frames={len(self)}>"

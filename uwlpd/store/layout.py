@@ -12,8 +12,12 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
+
+from uwlpd.errors import LayoutError
+from uwlpd.meta.radiometry import CENTIKELVIN, RELATIVE, ThermalRadiometry
 
 FORMAT_ATTR = "uwlpd_format"
 INFO_ATTR = "dataset"
@@ -34,11 +38,6 @@ SHARD_FRAMES = 32
 
 CHUNK_FRAMES = 1
 """Frames per inner chunk: one frame is one small read."""
-
-THERMAL_SCALE_FACTOR = 0.01
-THERMAL_ADD_OFFSET = -273.15
-"""Default radiometry: deg C = counts * 0.01 - 273.15 (counts in centikelvin)."""
-
 
 @dataclass(frozen=True)
 class Codec:
@@ -129,11 +128,9 @@ TRIAL_ARRAYS: dict[str, ArraySpec] = {
                   description="color image, RGB channel order"),
         ArraySpec("depth", _U16, ("T", "H", "W"), "mm", FAST_WORDS,
                   description="depth registered to color, 0 = no reading"),
-        ArraySpec("thermal", _U16, ("T", "h", "w"), "degC", WORDS,
+        ArraySpec("thermal", _U16, ("T", "h", "w"), None, WORDS,
                   description="raw thermal counts in the thermal camera's pixels; "
-                              "deg C = counts * scale_factor + add_offset",
-                  attrs={"scale_factor": THERMAL_SCALE_FACTOR, "add_offset": THERMAL_ADD_OFFSET,
-                         "raw_units": "cK"}),
+                              "deg C = counts * scale_factor + add_offset"),
         ArraySpec("labels/liquid", _U8, ("T", "H", "W"), None, MASKS,
                   description="1 where liquid is visible (detection target)"),
         ArraySpec("labels/liquid_all", _U8, ("T", "H", "W"), None, MASKS,
@@ -186,3 +183,79 @@ def is_hidden(name: str) -> bool:
 def allowed_arrays(domain: str) -> tuple[str, ...]:
     """Names of the arrays a trial of ``domain`` may hold (``cache/*`` aside)."""
     return REQUIRED_ARRAYS[domain] + OPTIONAL_ARRAYS[domain]
+
+
+# -- thermal radiometry ---------------------------------------------------------------------
+
+RADIOMETRY_ATTR = "radiometry"
+RADIOMETRY_KEYS = ("units", "scale_factor", "add_offset", "raw_units", RADIOMETRY_ATTR)
+"""Attributes of the thermal array that its radiometry profile sets."""
+
+_RAW_UNITS = {(0.01, 0.0): "cK", (0.1, 0.0): "dK", (1.0, 0.0): "K"}
+
+
+def thermal_attrs(radiometry: ThermalRadiometry) -> dict[str, Any]:
+    """The thermal array's radiometry attributes (CF packed data) under ``radiometry``.
+
+    Linear: ``units = "degC"``, ``scale_factor`` (K per count) and ``add_offset`` (deg C), so
+    ``deg C = counts * scale_factor + add_offset``; ``raw_units`` (``cK``, ``dK``, ``K``) where the
+    counts are a plain unit. Relative: ``units = "1"`` and no scale. Both: ``radiometry``.
+
+    >>> thermal_attrs(CENTIKELVIN)["add_offset"]
+    -273.15
+    """
+    if not radiometry.has_temperature:
+        return {"units": "1", RADIOMETRY_ATTR: "relative",
+                "description": "raw thermal counts in the thermal camera's pixels; relative radiometry: the "
+                               "counts rise with temperature, their scale is unknown"}
+    scale, offset = radiometry.cf_scale_offset()
+    out: dict[str, Any] = {"units": "degC", "scale_factor": scale, "add_offset": offset, RADIOMETRY_ATTR: "linear"}
+    raw = _RAW_UNITS.get((scale, radiometry.offset_k or 0.0))
+    if raw is not None:
+        out["raw_units"] = raw
+    return out
+
+
+def thermal_array_attrs(trial_id: str, radiometry: ThermalRadiometry | None,
+                        given: Mapping[str, Any]) -> dict[str, Any]:
+    """Attributes to write on a trial's thermal array: ``given`` plus its profile's.
+
+    Without a profile (a trial from before profiles were recorded) the centikelvin attributes
+    are the defaults that ``given`` may override, as they always were.
+
+    Raises:
+        LayoutError: ``given`` sets a radiometry attribute the profile contradicts.
+    """
+    if radiometry is None:
+        return {**thermal_attrs(CENTIKELVIN), **given}
+    own = thermal_attrs(radiometry)
+    clash = [k for k in RADIOMETRY_KEYS if k in given and given[k] != own.get(k)]
+    if clash:
+        raise LayoutError(
+            f"trial {trial_id!r}: thermal attributes {', '.join(f'{k}={given[k]!r}' for k in clash)} contradict "
+            f"its thermal_radiometry ({radiometry.describe()}); set the radiometry in TrialMeta.thermal_radiometry"
+        )
+    return {**given, **own}
+
+
+def radiometry_of_attrs(attrs: Mapping[str, Any], where: str) -> ThermalRadiometry:
+    """The profile a thermal array's attributes describe.
+
+    ``radiometry = "relative"``: relative. Otherwise linear from ``scale_factor`` and
+    ``add_offset``, which default to centikelvin (arrays written without them).
+
+    Raises:
+        LayoutError: ``scale_factor`` or ``add_offset`` is not a number (``where`` names the array).
+    """
+    if attrs.get(RADIOMETRY_ATTR) == "relative":
+        return RELATIVE
+    default_scale, default_offset = CENTIKELVIN.cf_scale_offset()
+    scale, offset = attrs.get("scale_factor", default_scale), attrs.get("add_offset", default_offset)
+    for key, value in (("scale_factor", scale), ("add_offset", offset)):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise LayoutError(f"{where}: attribute {key} is {value!r}, not a number")
+    try:
+        return ThermalRadiometry.from_cf(scale, offset)
+    except ValueError as exc:
+        raise LayoutError(f"{where}: scale_factor {scale!r} and add_offset {offset!r} are not a radiometry "
+                          f"({exc})") from None

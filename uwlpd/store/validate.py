@@ -9,9 +9,10 @@ import numpy as np
 from uwlpd.errors import UwlpdError
 from uwlpd.meta.base import validate_model
 from uwlpd.meta.calibration import CalibrationMeta
+from uwlpd.meta.radiometry import ThermalRadiometry
 from uwlpd.store import layout
 from uwlpd.store.backend import ArrayHandle
-from uwlpd.store.dataset import Dataset, open_dataset
+from uwlpd.store.dataset import Dataset, Trial, open_dataset
 
 
 @dataclass
@@ -84,6 +85,8 @@ def _check_trials(ds: Dataset, report: Report) -> None:
             continue
         for name, array in trial.arrays.items():
             report.problems += _attr_problems(tid, name, array.handle)
+        if "thermal" in trial.arrays:
+            report.problems += _radiometry_problems(trial)
         cal = trial.meta.calibration_id
         if cal is not None and cal not in ds.calibration_ids:
             report.problems.append(f"trial {tid!r}: calibration_id {cal!r} is not in the dataset")
@@ -107,7 +110,30 @@ def _attr_problems(trial_id: str, name: str, array: ArrayHandle) -> list[str]:
         problems.append(
             f"trial {trial_id!r}: array {name!r} attribute units is {attrs.get('units')!r}, expected {spec.units!r}"
         )
-    for key in spec.attrs:
-        if key in ("scale_factor", "add_offset") and not isinstance(attrs.get(key), (int, float)):
-            problems.append(f"trial {trial_id!r}: array {name!r} attribute {key!r} must be a number")
     return problems
+
+
+def _radiometry_problems(trial: Trial) -> list[str]:
+    """The thermal array's radiometry attributes: readable, and those of the trial's profile."""
+    where = f"trial {trial.id!r}: array 'thermal'"
+    try:
+        stored = trial.thermal_radiometry
+    except UwlpdError as exc:
+        return [str(exc)]
+    attrs = trial.thermal.attrs
+    if stored.has_temperature and attrs.get("units") != "degC":
+        return [f"{where} attribute units is {attrs.get('units')!r}, expected 'degC' (linear radiometry)"]
+    profile = getattr(trial.meta, "thermal_radiometry", None)
+    if profile is not None and not _same_profile(profile, stored):
+        return [f"{where} attributes describe {stored.describe()} but its thermal_radiometry is "
+                f"{profile.describe()}"]
+    return []
+
+
+def _same_profile(a: ThermalRadiometry, b: ThermalRadiometry) -> bool:
+    if a.kind != b.kind:
+        return False
+    if a.scale_k_per_count is None or b.scale_k_per_count is None:
+        return True
+    return bool(np.isclose(a.scale_k_per_count, b.scale_k_per_count, rtol=1e-9, atol=0)
+                and np.isclose(a.offset_k or 0.0, b.offset_k or 0.0, rtol=0, atol=1e-6))

@@ -127,7 +127,9 @@ class DatasetWriter:
             meta: TrialMeta (a model or a mapping, validated against the dataset vocabulary).
             arrays: name (``"color"``, ``"labels/liquid"``, ...) -> numpy array or any array
                 with ``shape``, ``dtype`` and slicing (read ``SHARD_FRAMES`` frames at a time).
-            array_attrs: extra attributes per array (e.g. a thermal camera's radiometry).
+            array_attrs: extra attributes per array (e.g. a thermal camera's model). The thermal
+                array's radiometry attributes come from ``meta.thermal_radiometry``; given ones
+                must agree with it.
             overwrite: replace a trial with the same id instead of raising.
 
         Returns:
@@ -148,7 +150,11 @@ class DatasetWriter:
         if exists and not overwrite:
             raise TrialExistsError(f"trial {tid!r} is already in {self.backend.url}; pass overwrite=True")
         attrs = trial.model_dump(mode="json")
-        self._write_group(layout.TRIALS, tid, attrs, arrays, layout.TRIAL_ARRAYS, array_attrs or {},
+        extra = dict(array_attrs or {})
+        if "thermal" in arrays:
+            profile = trial.thermal_radiometry if isinstance(trial, RobotTrialMeta) else None
+            extra["thermal"] = layout.thermal_array_attrs(tid, profile, extra.get("thermal", {}))
+        self._write_group(layout.TRIALS, tid, attrs, arrays, layout.TRIAL_ARRAYS, extra,
                           overwrite, before_commit=(lambda: self._drop_catalog_row(tid)) if exists else None)
         self._put_catalog_row(trial)
         return trial
