@@ -19,6 +19,7 @@ from uwlpd.errors import (
     InvalidTrialIdError,
     LayoutError,
     MetadataError,
+    NoTemperatureError,
     NotADatasetError,
     ReadOnlyError,
     TrialExistsError,
@@ -27,7 +28,9 @@ from uwlpd.errors import (
 )
 from uwlpd.meta.calibration import CalibrationMeta
 from uwlpd.meta.dataset import DatasetInfo
+from uwlpd.meta.radiometry import CENTIKELVIN, PRESETS, RELATIVE
 from uwlpd.store import layout
+from uwlpd.store.validate import validate_dataset
 
 from ..conftest import make_robot, make_sim, tree_digest
 
@@ -95,6 +98,13 @@ class BackendConformance:
     def make_foreign(self, path: Path) -> None:
         raise NotImplementedError
 
+    def raw_array_attrs(self, path: Path, trial: str, name: str) -> dict[str, Any]:
+        """An array's attributes read with the plain library (zarr or h5py), as Python values."""
+        raise NotImplementedError
+
+    def drop_array_attrs(self, path: Path, trial: str, name: str, keys: tuple[str, ...]) -> None:
+        raise NotImplementedError
+
     # -- writing and reading ---------------------------------------------------------------
 
     def test_arrays_and_meta_round_trip(self, filled: Path) -> None:
@@ -113,6 +123,64 @@ class BackendConformance:
             np.testing.assert_allclose(trial.thermal_c(3), expected["thermal"][3] * 0.01 - 273.15, rtol=1e-6)
             sim = ds.trials["s0"]
             assert sim.domain == "sim" and set(sim.labels) == {"liquid", "liquid_all", "objects"}
+
+    # -- thermal radiometry -----------------------------------------------------------------
+
+    @pytest.fixture
+    def profiled(self, path: Path, info: DatasetInfo) -> Path:
+        """Trials ``lin`` (0.1 K/count) and ``rel`` (relative) with hand-picked counts in frame 1."""
+        with uwlpd.create_dataset(path, info) as w:
+            for tid, profile in (("lin", PRESETS["decikelvin"]), ("rel", RELATIVE)):
+                meta, arrays = make_robot(tid)
+                arrays["thermal"][1, 0, :4] = [2981, 3000, 0, 65535]
+                w.add_trial(meta.model_copy(update={"thermal_radiometry": profile}), arrays,
+                            array_attrs={"thermal": {"camera": "test"}})
+        return path
+
+    def test_linear_radiometry_by_hand(self, profiled: Path) -> None:
+        with uwlpd.open_dataset(profiled) as ds:
+            trial = ds.trials["lin"]
+            assert trial.meta.thermal_radiometry == trial.thermal_radiometry == PRESETS["decikelvin"]
+            # 0.1 K/count: 2981 -> 298.1 K = 24.95 C, 3000 -> 300 K = 26.85 C, 0 -> -273.15 C,
+            # 65535 -> 6553.5 K = 6280.35 C
+            np.testing.assert_allclose(trial.thermal_c(1)[0, :4], [24.95, 26.85, -273.15, 6280.35], atol=2e-3)
+            assert trial.thermal_c(slice(0, 2)).dtype == np.float32
+        raw = self.raw_array_attrs(profiled, "lin", "thermal")
+        assert {k: raw[k] for k in ("units", "scale_factor", "add_offset", "raw_units", "radiometry", "camera")} == {
+            "units": "degC", "scale_factor": 0.1, "add_offset": -273.15, "raw_units": "dK", "radiometry": "linear",
+            "camera": "test"}
+
+    def test_relative_radiometry_has_no_temperature(self, profiled: Path) -> None:
+        with uwlpd.open_dataset(profiled) as ds:
+            trial = ds.trials["rel"]
+            assert trial.meta.thermal_radiometry == trial.thermal_radiometry == RELATIVE
+            assert list(trial.thermal[1][0, :4]) == [2981, 3000, 0, 65535]
+            with pytest.raises(NoTemperatureError, match="trial 'rel'.*relative.*trial.thermal"):
+                trial.thermal_c(1)
+            assert ds.query('thermal_radiometry.kind == "relative"') == ["rel"]
+        raw = self.raw_array_attrs(profiled, "rel", "thermal")
+        assert raw["units"] == "1" and raw["radiometry"] == "relative" and raw["camera"] == "test"
+        assert "scale_factor" not in raw and "add_offset" not in raw and "raw_units" not in raw
+        assert validate_dataset(str(profiled)).ok
+
+    def test_attrs_that_contradict_the_profile_are_refused(self, profiled: Path) -> None:
+        meta, arrays = make_robot("bad")
+        with uwlpd.open_dataset(profiled, mode="a") as ds:
+            with pytest.raises(LayoutError, match="scale_factor=0.01 contradict.*linear 0.1 K/count"):
+                ds.add_trial(meta.model_copy(update={"thermal_radiometry": PRESETS["decikelvin"]}), arrays,
+                             array_attrs={"thermal": {"scale_factor": 0.01}})
+            with pytest.raises(LayoutError, match="units='degC'"):
+                ds.add_trial(meta.model_copy(update={"thermal_radiometry": RELATIVE}), arrays,
+                             array_attrs={"thermal": {"units": "degC"}})
+            assert "bad" not in ds.trials
+
+    def test_trials_without_a_profile_read_as_centikelvin(self, filled: Path) -> None:
+        _, expected = make_robot("r1", seed=1)
+        self.drop_array_attrs(filled, "r1", "thermal", layout.RADIOMETRY_KEYS)  # as before profiles existed
+        with uwlpd.open_dataset(filled) as ds:
+            trial = ds.trials["r1"]
+            assert trial.meta.thermal_radiometry is None and trial.thermal_radiometry == CENTIKELVIN
+            np.testing.assert_allclose(trial.thermal_c(2), expected["thermal"][2] * 0.01 - 273.15, atol=2e-3)
 
     def test_lazy_frame_access(self, filled: Path) -> None:
         _, expected = make_robot("r0", seed=0, frames=40, source="mug", fill=60)
@@ -289,6 +357,13 @@ class TestZarrBackend(BackendConformance):
     def make_foreign(self, path: Path) -> None:
         zarr.open_group(path, mode="w", attributes={"hello": "world"}).create_array("x", shape=(3,), dtype="i4")
 
+    def raw_array_attrs(self, path: Path, trial: str, name: str) -> dict[str, Any]:
+        return dict(zarr.open_group(path, mode="r")[f"trials/{trial}/{name}"].attrs)
+
+    def drop_array_attrs(self, path: Path, trial: str, name: str, keys: tuple[str, ...]) -> None:
+        array = zarr.open_group(path, mode="r+")[f"trials/{trial}/{name}"]
+        array.attrs.put({k: v for k, v in array.attrs.items() if k not in keys})
+
     def test_partial_write_is_hidden(self, filled: Path) -> None:
         partial = filled / "trials" / f"{layout.PARTIAL_PREFIX}r8-abc"
         zarr.open_group(partial, mode="w", attributes={"complete": False})
@@ -326,6 +401,18 @@ class TestHdf5Backend(BackendConformance):
     def make_foreign(self, path: Path) -> None:
         with h5py.File(path, "w") as f:
             f["x"] = np.arange(3)
+
+    def raw_array_attrs(self, path: Path, trial: str, name: str) -> dict[str, Any]:
+        with h5py.File(path, "r") as f:
+            attrs = dict(f[f"trials/{trial}/{name}"].attrs)
+        return {k: (v.item() if isinstance(v, np.generic) else v) for k, v in attrs.items()}
+
+    def drop_array_attrs(self, path: Path, trial: str, name: str, keys: tuple[str, ...]) -> None:
+        with self._edit(path) as f:
+            attrs = f[f"trials/{trial}/{name}"].attrs
+            for key in keys:
+                if key in attrs:
+                    del attrs[key]
 
     def test_session_is_one_replace(self, filled: Path) -> None:
         before = tree_digest(filled)
