@@ -73,7 +73,7 @@ def test_bad_values_name_the_field(text: str, field: str, why: str) -> None:
 
 @pytest.mark.parametrize("text", ["kelvin", "linear", "linear:1,2,3", ""])
 def test_unknown_text_lists_the_choices(text: str) -> None:
-    with pytest.raises(RadiometryError, match="centikelvin|linear:SCALE_K_PER_COUNT,OFFSET_K"):
+    with pytest.raises(RadiometryError, match=r"centikelvin|linear:SCALE_K_PER_COUNT,OFFSET_K"):
         parse_radiometry(text)
 
 

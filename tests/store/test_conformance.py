@@ -19,8 +19,8 @@ from uwlpd.errors import (
     InvalidTrialIdError,
     LayoutError,
     MetadataError,
-    NoTemperatureError,
     NotADatasetError,
+    NoTemperatureError,
     ReadOnlyError,
     TrialExistsError,
     TrialNotFoundError,
@@ -155,7 +155,7 @@ class BackendConformance:
             trial = ds.trials["rel"]
             assert trial.meta.thermal_radiometry == trial.thermal_radiometry == RELATIVE
             assert list(trial.thermal[1][0, :4]) == [2981, 3000, 0, 65535]
-            with pytest.raises(NoTemperatureError, match="trial 'rel'.*relative.*trial.thermal"):
+            with pytest.raises(NoTemperatureError, match=r"trial 'rel'.*relative.*trial\.thermal\[frames\]"):
                 trial.thermal_c(1)
             assert ds.query('thermal_radiometry.kind == "relative"') == ["rel"]
         raw = self.raw_array_attrs(profiled, "rel", "thermal")
@@ -166,7 +166,7 @@ class BackendConformance:
     def test_attrs_that_contradict_the_profile_are_refused(self, profiled: Path) -> None:
         meta, arrays = make_robot("bad")
         with uwlpd.open_dataset(profiled, mode="a") as ds:
-            with pytest.raises(LayoutError, match="scale_factor=0.01 contradict.*linear 0.1 K/count"):
+            with pytest.raises(LayoutError, match=r"scale_factor=0\.01 contradict.*linear 0\.1 K/count"):
                 ds.add_trial(meta.model_copy(update={"thermal_radiometry": PRESETS["decikelvin"]}), arrays,
                              array_attrs={"thermal": {"scale_factor": 0.01}})
             with pytest.raises(LayoutError, match="units='degC'"):
