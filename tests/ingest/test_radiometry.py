@@ -78,10 +78,11 @@ def test_a_bad_profile_in_trial_yaml_names_file_and_field(recordings: list[Path]
     assert str(recording) in str(err.value)
 
 
+@pytest.mark.parametrize("suffix", [".zarr", ".h5"])
 def test_cli_option_overrides_trial_yaml_and_is_written(recordings: list[Path], calibration: Path,
-                                                        tmp_path: Path) -> None:
+                                                        tmp_path: Path, suffix: str) -> None:
     recording = with_sidecar(recordings[0], tmp_path, thermal_radiometry="decikelvin")
-    out = tmp_path / "ds.zarr"
+    out = tmp_path / f"ds{suffix}"
     result = CliRunner().invoke(cli, ["ingest", str(recording), "--calibration", str(calibration), "-o", str(out),
                                       "--thermal-radiometry", "relative"])
     assert result.exit_code == 0, result.output
@@ -92,6 +93,10 @@ def test_cli_option_overrides_trial_yaml_and_is_written(recordings: list[Path], 
         assert trial.meta.provenance is not None
         assert trial.meta.provenance.groundtruth["thermal_radiometry"] == "relative"
     assert validate_dataset(str(out)).ok
+    png = tmp_path / "shown.png"
+    shown = CliRunner().invoke(cli, ["show", str(out), recording.name, "--frame", "-1", "-o", str(png)])
+    assert shown.exit_code == 0, shown.output  # relative counts are shown as counts
+    assert cv2.imread(str(png)) is not None
 
 
 def test_cli_refuses_a_bad_option_without_traceback(recordings: list[Path], calibration: Path,
