@@ -60,7 +60,7 @@ def floor_once(recording: Path, out: Path) -> float:
 def pipeline_once(recording: Path, calib: Path, out: Path) -> tuple[float, dict[str, float]]:
     from uwlpd.calib.calibrate import load_calibration
 
-    meta, _, _ = load_calibration(str(calib))
+    meta = load_calibration(str(calib)).meta
     start = time.perf_counter()
     converted = convert_recording(str(recording), meta)
     write = time.perf_counter()

@@ -9,13 +9,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from uwlpd.calib.calibrate import calibrate_path, save_calibration
-from uwlpd.calib.overlay import write_overlay
+from uwlpd.calib.overlay import write_pictures
 from uwlpd.ingest.batch import IngestOptions, IngestReport, TrialOutcome, ingest
 from uwlpd.meta.dataset import DatasetInfo
 from uwlpd.show import trial_panel, write_png
 from uwlpd.store.dataset import open_dataset
-from uwlpd.synth.calibration import BoardRecordingParams
-from uwlpd.synth.calibration import write_calibration_recording
+from uwlpd.synth.calibration import BoardRecordingParams, write_calibration_recording
 from uwlpd.synth.robot import random_trial_params, write_robot_trial
 
 DEMO_QUERY = 'source == "mug" or fill >= 60'
@@ -58,13 +57,15 @@ def run_demo(
         variables = params.variables.model_copy(update={"fill": fill, "trajectory": ["dump", "hold", "partial"][i % 3]})
         recordings.append(str(write_robot_trial(root / "raw", params.model_copy(update={"variables": variables}))))
     say(f"wrote {trials} synthetic recordings under {root / 'raw'}")
-    board = write_calibration_recording(root / "calibration", BoardRecordingParams(scale=scale, poses=6, frames_per_pose=2))
+    board_params = BoardRecordingParams(scale=scale, poses=6, frames_per_pose=2)
+    board = write_calibration_recording(root / "calibration", board_params)
     result = calibrate_path(str(board))
     calib = str(root / "calibration" / "calib.json")
     save_calibration(result, calib)
     overlay = str(root / "images" / "calibration-overlay.png")
-    write_overlay(str(board), result, overlay)
-    say(f"calibrated: RMSE {result.meta.rmse_px:.2f} px over {len(result.fit.used)} views")
+    write_pictures(str(board), result, overlay)
+    rmse = result.meta.rmse_thermal_px or 0.0
+    say(f"calibrated: RMSE {rmse:.2f} thermal px over {len(result.meta.frames_used)} views")
     dataset = str(root / "dataset.zarr")
     info = DatasetInfo(name="uwlpd-demo", description="synthetic robot pouring trials")
     report = ingest(recordings, calib, dataset, IngestOptions(workers=workers, info=info),

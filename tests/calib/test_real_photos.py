@@ -22,7 +22,7 @@ BOARD = BoardSpec(cols=6, rows=5)
 PAIRS = ["Img11", "Img12", "Img17", "Img21", "Img52", "Img56"]
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture
 def uav(shared_data: Path) -> Path:
     return shared_data / "rgbt-checkerboard-uav"
 

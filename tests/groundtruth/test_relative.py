@@ -8,13 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from uwlpd.calib.fit import ThermalMap
 from uwlpd.calib.register import register
 from uwlpd.groundtruth import GroundTruthInputs, GroundTruthParams, ground_truth
 from uwlpd.groundtruth.candidates import liquid_candidates
 from uwlpd.groundtruth.normalize import relative_onset
 from uwlpd.ingest.trial import ConvertedTrial, convert_recording
-from uwlpd.meta.calibration import CalibrationMeta
+from uwlpd.meta.calibration import Calibration, CalibrationMeta
 from uwlpd.meta.radiometry import CENTIKELVIN, RELATIVE, ThermalRadiometry
 from uwlpd.synth.robot import random_trial_params, write_robot_trial
 from uwlpd.synth.truth import load_truth
@@ -108,7 +107,7 @@ def labels(converted: ConvertedTrial, calibration: CalibrationMeta, counts: np.n
            radiometry: ThermalRadiometry) -> tuple[np.ndarray, int | None]:
     assert converted.meta.color_camera is not None
     inputs = GroundTruthInputs(depth_mm=converted.arrays["depth"], thermal=counts,
-                               thermal_map=ThermalMap.from_meta(calibration), camera=converted.meta.color_camera,
+                               thermal_map=Calibration(calibration).map, camera=converted.meta.color_camera,
                                radiometry=radiometry)
     result = ground_truth(inputs)
     return result.liquid.astype(bool), result.onset

@@ -39,7 +39,7 @@ def with_sidecar(recording: Path, tmp: Path, **fields: object) -> Path:
 
 
 def test_default_is_centikelvin_and_recorded(recordings: list[Path], calibration: Path) -> None:
-    meta, _, _ = load_calibration(str(calibration))
+    meta = load_calibration(str(calibration)).meta
     converted = convert_recording(str(recordings[0]), meta)
     assert converted.meta.thermal_radiometry == CENTIKELVIN
     assert converted.meta.provenance is not None
@@ -54,7 +54,7 @@ def test_default_is_centikelvin_and_recorded(recordings: list[Path], calibration
 ])
 def test_trial_yaml_chooses_the_profile(recordings: list[Path], calibration: Path, tmp_path: Path,
                                         value: object, expected: uwlpd.ThermalRadiometry) -> None:
-    meta, _, _ = load_calibration(str(calibration))
+    meta = load_calibration(str(calibration)).meta
     converted = convert_recording(str(with_sidecar(recordings[0], tmp_path, thermal_radiometry=value)), meta)
     assert converted.meta.thermal_radiometry == expected
     assert converted.meta.provenance is not None
@@ -62,7 +62,7 @@ def test_trial_yaml_chooses_the_profile(recordings: list[Path], calibration: Pat
 
 
 def test_the_option_overrides_trial_yaml(recordings: list[Path], calibration: Path, tmp_path: Path) -> None:
-    meta, _, _ = load_calibration(str(calibration))
+    meta = load_calibration(str(calibration)).meta
     recording = with_sidecar(recordings[0], tmp_path, thermal_radiometry="decikelvin")
     converted = convert_recording(str(recording), meta, radiometry=RELATIVE)
     assert converted.meta.thermal_radiometry == RELATIVE
@@ -70,7 +70,7 @@ def test_the_option_overrides_trial_yaml(recordings: list[Path], calibration: Pa
 
 def test_a_bad_profile_in_trial_yaml_names_file_and_field(recordings: list[Path], calibration: Path,
                                                           tmp_path: Path) -> None:
-    meta, _, _ = load_calibration(str(calibration))
+    meta = load_calibration(str(calibration)).meta
     recording = with_sidecar(recordings[0], tmp_path, thermal_radiometry="linear:0,0")
     with pytest.raises(RadiometryError) as err:
         convert_recording(str(recording), meta)
@@ -129,7 +129,7 @@ def eight_bit(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
 
 def test_8bit_thermal_is_refused_without_the_relative_profile(eight_bit: tuple[Path, Path]) -> None:
     recording, calibration = eight_bit
-    meta, _, _ = load_calibration(str(calibration))
+    meta = load_calibration(str(calibration)).meta
     with pytest.raises(ThermalBitDepthError) as err:
         convert_recording(str(recording), meta)
     text = str(err.value)
@@ -139,7 +139,7 @@ def test_8bit_thermal_is_refused_without_the_relative_profile(eight_bit: tuple[P
 
 def test_8bit_thermal_with_the_relative_profile(eight_bit: tuple[Path, Path]) -> None:
     recording, calibration = eight_bit
-    meta, _, _ = load_calibration(str(calibration))
+    meta = load_calibration(str(calibration)).meta
     converted = convert_recording(str(recording), meta, radiometry=RELATIVE)
     assert converted.meta.thermal_radiometry == RELATIVE
     assert np.asarray(converted.arrays["thermal"]).max() <= 255

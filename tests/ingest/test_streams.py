@@ -28,7 +28,7 @@ from uwlpd.ingest.trial import convert_recording
 def test_a_ros1_mcap_trial_ingests_to_the_labels_of_its_cdr_twin(tmp_path: Path) -> None:
     (cdr,) = write_trials(tmp_path / "cdr", 1, fmt="mcap")
     (ros1,) = write_trials(tmp_path / "ros1", 1, fmt="mcap-ros1")
-    calibration, _, _ = load_calibration(str(truth_calibration(cdr, tmp_path / "calib.json")))
+    calibration = load_calibration(str(truth_calibration(cdr, tmp_path / "calib.json"))).meta
     a, b = convert_recording(str(cdr), calibration), convert_recording(str(ros1), calibration)
     assert set(a.arrays) == set(b.arrays) == {"time_ns", "color", "depth", "thermal", "labels/liquid", "labels/valid"}
     for name in a.arrays:
@@ -44,7 +44,7 @@ def color_only(tmp_path: Path) -> Path:
 
 
 def test_ingest_of_a_color_only_recording_names_the_missing_streams(color_only: Path, calibration: Path) -> None:
-    meta, _, _ = load_calibration(str(calibration))
+    meta = load_calibration(str(calibration)).meta
     with pytest.raises(MissingStreamError, match=f"{color_only}: no depth or thermal stream; streams present: color"):
         convert_recording(str(color_only), meta)
 

@@ -134,7 +134,7 @@ def calibrate(
     report.corners_color, report.corners_thermal = corners["color"], corners["thermal"]
     both = report.found_both
     if len(both) < params.min_frames:
-        raise CalibrationError(_not_found_message(where, params, report))
+        raise _failed(_not_found_message(where, params, report), report)
     chosen = _lenses(params, {**infos, **(lenses or {})}, corners, sizes, report)
     undistorted = {name: (_undistort(chosen.get("thermal"), corners["thermal"][name]),
                           _undistort(chosen.get("color"), corners["color"][name])) for name in both}
@@ -142,15 +142,25 @@ def calibrate(
     fits = {m: fit_frames(undistorted, mapping=m, reject_factor=params.reject_factor,
                           reject_floor_px=params.reject_floor_px, inverse_depth=inverse_depth) for m in MAPPINGS}
     fit = fits[params.mapping]
+    report.alone_rmse_thermal_px = {n: fit_frames({n: v}, mapping=params.mapping).rmse_thermal_px
+                                    for n, v in undistorted.items()}
     if not np.isfinite(fit.rmse_thermal_px) or fit.rmse_thermal_px > params.max_rmse_px:
-        raise CalibrationError(_poor_fit_message(where, params, fit, {n: undistorted[n] for n in fit.used}, report))
+        raise _failed(_poor_fit_message(where, params, fit, {n: undistorted[n] for n in fit.used}, report), report)
     report.used, report.rejected = fit.used, fit.rejected
+    report.rmse_thermal_px = dict(fit.frame_rmse_thermal_px)
     for message in report.warnings:
         warnings.warn(f"{where}: {message}", CalibrationWarning, stacklevel=2)
     meta = _meta(params, fit, fits, chosen, sizes, calibration_id, source)
     pt = np.concatenate([corners["thermal"][n] for n in fit.used]).astype(np.float32)
     pc = np.concatenate([corners["color"][n] for n in fit.used]).astype(np.float32)
     return Calibration(meta, pc, pt, report)
+
+
+def _failed(message: str, report: CalibrationReport) -> CalibrationError:
+    """The error, carrying what was found (``.report``) so that a caller can still draw the views."""
+    error = CalibrationError(message)
+    error.report = report  # type: ignore[attr-defined]
+    return error
 
 
 def _size(image: np.ndarray) -> tuple[int, int]:
@@ -174,11 +184,12 @@ def _lenses(params: CalibrationParams, given: Mapping[str, LensMeta], corners: M
         lens, notes = estimate_lens(views, params.board, sizes[camera], camera)
         chosen[camera] = lens
         report.warnings += notes
-    for camera, lens in chosen.items():
-        if (lens.width, lens.height) != sizes[camera]:  # type: ignore[index]
+    for camera in CAMERAS:
+        model = chosen.get(camera)
+        if model is not None and (model.width, model.height) != sizes[camera]:
             raise CalibrationError(
-                f"the {camera} lens ({lens.source}) is for {lens.width}x{lens.height} images, the views are "
-                f"{sizes[camera][0]}x{sizes[camera][1]}"  # type: ignore[index]
+                f"the {camera} lens ({model.source}) is for {model.width}x{model.height} images, the views are "
+                f"{sizes[camera][0]}x{sizes[camera][1]}"
             )
     return chosen
 
@@ -213,7 +224,7 @@ def _poor_fit_message(where: str, params: CalibrationParams, fit: MapFit,
             f"views, but the {params.mapping} fit has RMSE {fit.rmse_thermal_px:.2f} thermal px "
             f"({fit.rmse_px:.2f} color px) over {len(fit.used)} views, above the limit of {params.max_rmse_px} "
             "thermal px (--max-rmse)")
-    alone = {n: fit_frames({n: v}, mapping=params.mapping).rmse_thermal_px for n, v in views.items()}
+    alone = {n: report.alone_rmse_thermal_px[n] for n in views}
     spread, a, b = views_spread_px(views, params.mapping) if len(views) > 1 else (0.0, "", "")
     if spread > max(params.max_rmse_px, DISAGREEMENT_FACTOR * float(np.median(list(alone.values())))):
         return (f"{head}. The views disagree: fitted alone, each view fits to {min(alone.values()):.2f}-"
@@ -233,7 +244,7 @@ def _meta(params: CalibrationParams, fit: MapFit, fits: Mapping[str, MapFit], le
                 "frame_rmse_px": dict(f.frame_rmse_px), "frame_rmse_thermal_px": dict(f.frame_rmse_thermal_px)}
 
     thermal_map = fit.map
-    return validate_model(CalibrationMeta, {
+    meta: CalibrationMeta = validate_model(CalibrationMeta, {
         "calibration_id": calibration_id, "affine": thermal_map.affine.tolist(), "mapping": params.mapping,
         "homography": None if thermal_map.homography is None else thermal_map.homography.tolist(),
         "thermal_lens": lenses.get("thermal"), "color_lens": lenses.get("color"),
@@ -246,6 +257,7 @@ def _meta(params: CalibrationParams, fit: MapFit, fits: Mapping[str, MapFit], le
         "thermal_size": list(sizes["thermal"]), "source": source, "uwlpd_version": __version__,
         "created": dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
     }, "CalibrationMeta")
+    return meta
 
 
 def corner_inverse_depth(depth_mm: np.ndarray | None, corners: np.ndarray, radius: int = 2) -> np.ndarray | None:

@@ -126,11 +126,12 @@ def estimate_lens(views: Sequence[np.ndarray], board: BoardSpec, size: tuple[int
     except cv2.error as exc:
         raise CalibrationError(f"cannot estimate the {camera} lens from {len(views)} view(s): {exc.err}") from None
     std = np.asarray(std, np.float64).ravel()
-    if std.size >= 5 and np.all(np.isfinite(std[:5])):
-        if std[0] > MAX_RELATIVE_STD * k[0, 0] or std[4] > MAX_K1_STD:
-            warnings.append(f"the {camera} board views are too alike to determine the lens well (focal length "
-                            f"{k[0, 0]:.1f} +- {std[0]:.1f} px, k1 {d.ravel()[0]:.3f} +- {std[4]:.3f}); "
-                            "show the board tilted and in the image corners")
+    poorly_determined = std.size >= 5 and bool(np.all(np.isfinite(std[:5]))) and (
+        std[0] > MAX_RELATIVE_STD * k[0, 0] or std[4] > MAX_K1_STD)
+    if poorly_determined:
+        warnings.append(f"the {camera} board views are too alike to determine the lens well (focal length "
+                        f"{k[0, 0]:.1f} +- {std[0]:.1f} px, k1 {d.ravel()[0]:.3f} +- {std[4]:.3f}); "
+                        "show the board tilted and in the image corners")
     lens = LensMeta(width=width, height=height, fx=float(k[0, 0]), fy=float(k[1, 1]), cx=float(k[0, 2]),
                     cy=float(k[1, 2]), distortion=[float(x) for x in np.asarray(d).ravel()], source="estimated",
                     reprojection_rmse_px=float(rms))

@@ -11,10 +11,12 @@ import numpy as np
 from uwlpd.calib.detect import thermal_to_u8, to_gray_u8
 from uwlpd.calib.register import register
 from uwlpd.calib.sources import BoardFrame, board_frames
-from uwlpd.meta.calibration import Calibration
+from uwlpd.meta.calibration import Calibration, CalibrationReport
 from uwlpd.meta.geometry import ThermalMap
 from uwlpd.show import write_png
 
+OVERLAY_MAX_PX = 2048
+"""Longer side of the overlay PNG at most, px (larger color images are shrunk)."""
 TILE_PX = 360
 """Longer side of each image on the detection sheet, px."""
 _GREEN, _RED, _AMBER, _WHITE = (40, 220, 40), (235, 50, 50), (240, 170, 30), (255, 255, 255)
@@ -51,28 +53,48 @@ def overlay_image(color: np.ndarray, thermal: np.ndarray, thermal_map: ThermalMa
 
 def write_pictures(source: str, calibration: Calibration, overlay_path: str, sheet_path: str | None = None,
                    every: int = 1, topics: Mapping[str, str | None] | None = None) -> None:
-    """Write the overlay of the used view with the median residual and, if asked, the detection
-    sheet, reading the views of ``source`` once more."""
-    meta, report = calibration.meta, calibration.report
+    """Write the overlay of the used view with the median residual and, if asked (and the
+    calibration has its report), the detection sheet, reading the views of ``source`` again."""
+    meta = calibration.meta
     residuals = meta.models[meta.mapping].frame_rmse_thermal_px if meta.mapping in meta.models else {}
     used = sorted(meta.frames_used, key=lambda n: residuals.get(n, meta.frame_rmse_px.get(n, 0.0)))
     pick = used[len(used) // 2] if used else None
+    report = calibration.report if sheet_path is not None else None
     tiles = []
     for frame in board_frames(source, every, topics):
         if frame.name == pick:
             pt, pc = calibration.view_points(pick)
-            write_png(overlay_path, overlay_image(frame.color, frame.thermal, calibration.map, pc, pt))
-        if sheet_path is not None and report is not None:
-            tiles.append(_tile(frame, calibration, residuals))
+            write_png(overlay_path, _at_most(overlay_image(frame.color, frame.thermal, calibration.map, pc, pt)))
+        if report is not None:
+            tiles.append(_tile(frame, report))
     if sheet_path is not None and tiles:
         write_png(sheet_path, _grid(tiles))
+
+
+def write_sheet(source: str, report: CalibrationReport, path: str, every: int = 1,
+                topics: Mapping[str, str | None] | None = None) -> None:
+    """Write the detection sheet of a calibration's views (also of one that failed)."""
+    tiles = [_tile(frame, report) for frame in board_frames(source, every, topics)]
+    if tiles:
+        write_png(path, _grid(tiles))
+
+
+def _at_most(image: np.ndarray, side: int = OVERLAY_MAX_PX) -> np.ndarray:
+    scale = side / max(image.shape[:2])
+    if scale >= 1.0:
+        return image
+    size = (round(image.shape[1] * scale), round(image.shape[0] * scale))
+    return np.asarray(cv2.resize(image, size, interpolation=cv2.INTER_AREA))
 
 
 def _thumb(image: np.ndarray, thermal: bool) -> tuple[np.ndarray, float]:
     gray = thermal_to_u8(image, invert=False) if thermal else to_gray_u8(image)
     scale = TILE_PX / max(gray.shape)
     small = cv2.resize(gray, (round(gray.shape[1] * scale), round(gray.shape[0] * scale)), interpolation=cv2.INTER_AREA)
-    rgb = cv2.applyColorMap(small, cv2.COLORMAP_INFERNO)[..., ::-1] if thermal else cv2.cvtColor(small, cv2.COLOR_GRAY2RGB)
+    if thermal:
+        rgb = cv2.applyColorMap(small, cv2.COLORMAP_INFERNO)[..., ::-1]
+    else:
+        rgb = cv2.cvtColor(small, cv2.COLOR_GRAY2RGB)
     return np.ascontiguousarray(rgb), scale
 
 
@@ -91,9 +113,7 @@ def _draw(image: np.ndarray, corners: np.ndarray | None, scale: float) -> None:
     cv2.circle(image, (int(pts[0][0]), int(pts[0][1])), 6, _AMBER, 2, cv2.LINE_AA)
 
 
-def _tile(frame: BoardFrame, calibration: Calibration, residuals: Mapping[str, float]) -> np.ndarray:
-    report = calibration.report
-    assert report is not None
+def _tile(frame: BoardFrame, report: CalibrationReport) -> np.ndarray:
     name = frame.name
     color, sc = _thumb(frame.color, thermal=False)
     thermal, st = _thumb(frame.thermal, thermal=True)
@@ -102,16 +122,23 @@ def _tile(frame: BoardFrame, calibration: Calibration, residuals: Mapping[str, f
     height = max(color.shape[0], thermal.shape[0])
     pad = [np.pad(im, ((0, height - im.shape[0]), (0, 4), (0, 0))) for im in (color, thermal)]
     body = np.concatenate(pad, axis=1)
-    if name in calibration.meta.frames_used:
-        status, tint = f"used, {residuals.get(name, float('nan')):.2f} thermal px", _GREEN
-    elif name in report.rejected:
-        status, tint = f"rejected, {residuals.get(name, float('nan')):.2f} thermal px", _AMBER
-    else:
-        seen = [c for c, found in (("color", report.found_color), ("thermal", report.found_thermal)) if name in found]
-        status, tint = ("board in " + seen[0] + " only" if seen else "no board in either camera"), _RED
     caption = np.full((30, body.shape[1], 3), 32, np.uint8)
+    status, tint = _status(name, report)
     cv2.putText(caption, f"{name}: {status}", (6, 21), cv2.FONT_HERSHEY_SIMPLEX, 0.55, tint, 1, cv2.LINE_AA)
     return np.concatenate([caption, body], axis=0)
+
+
+def _status(name: str, report: CalibrationReport) -> tuple[str, tuple[int, int, int]]:
+    """A view's caption and its colour: used (green), rejected (amber), board in both cameras but
+    no fit written (amber, with the view's own residual), or missed (red)."""
+    if name in report.used:
+        return f"used, {report.rmse_thermal_px.get(name, float('nan')):.2f} thermal px", _GREEN
+    if name in report.rejected:
+        return f"rejected, {report.rmse_thermal_px.get(name, float('nan')):.2f} thermal px", _AMBER
+    if name in report.alone_rmse_thermal_px:
+        return f"board in both; alone {report.alone_rmse_thermal_px[name]:.2f} thermal px", _AMBER
+    seen = [c for c, found in (("color", report.found_color), ("thermal", report.found_thermal)) if name in found]
+    return ("board in " + seen[0] + " only" if seen else "no board in either camera"), _RED
 
 
 def _grid(tiles: list[np.ndarray], columns: int = 3) -> np.ndarray:

@@ -153,7 +153,8 @@ def _read_depth(path: str, shape: tuple[int, ...]) -> np.ndarray:
     return np.asarray(depth)
 
 
-def frames_from_recording(path: str, every: int = 1, topics: Mapping[str, str | None] | None = None) -> Iterator[BoardFrame]:
+def frames_from_recording(path: str, every: int = 1,
+                          topics: Mapping[str, str | None] | None = None) -> Iterator[BoardFrame]:
     """Color frames of a board recording with the nearest thermal and depth frames (within half a
     period; depth ``None`` where none is that near or the recording has no depth stream).
 
@@ -178,7 +179,8 @@ def frames_from_recording(path: str, every: int = 1, topics: Mapping[str, str | 
                              cameras["color"], cameras["thermal"])
 
 
-def board_frames(path: str, every: int = 1, topics: Mapping[str, str | None] | None = None) -> Iterator[BoardFrame]:
+def board_frames(path: str, every: int = 1,
+                 topics: Mapping[str, str | None] | None = None) -> Iterator[BoardFrame]:
     """Frames of a recording or of a folder of pairs, whichever ``path`` is.
 
     Raises:

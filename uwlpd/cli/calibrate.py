@@ -46,8 +46,8 @@ def calibrate(source: str, output: str, board: str, max_rmse: float, min_frames:
     """Fit the thermal-to-color map from a board recording or a folder of image pairs."""
     from uwlpd.calib.calibrate import CalibrationParams, calibrate_path, save_calibration
     from uwlpd.calib.lens import read_camera_yaml
-    from uwlpd.calib.overlay import write_pictures
-    from uwlpd.errors import CalibrationWarning
+    from uwlpd.calib.overlay import write_pictures, write_sheet
+    from uwlpd.errors import CalibrationError, CalibrationWarning
     from uwlpd.meta.calibration import BoardSpec
 
     try:
@@ -58,17 +58,25 @@ def calibrate(source: str, output: str, board: str, max_rmse: float, min_frames:
     estimate = {"thermal": ("thermal",), "color": ("color",), "both": ("color", "thermal")}.get(estimate_lens or "", ())
     params = CalibrationParams(board=spec, max_rmse_px=max_rmse, min_frames=min_frames, every=every,
                                mapping=mapping, estimate_lenses=estimate, camera_info=not ignore_camera_info,
-                               parallax=not no_parallax)  # type: ignore[arg-type]
+                               parallax=not no_parallax)
     lenses = {camera: read_camera_yaml(path) for camera, path in (("thermal", thermal_camera), ("color", color_camera))
               if path is not None}
     topics = {"color": color_topic, "thermal": thermal_topic, "depth": depth_topic}
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", CalibrationWarning)  # the report below says them
-        with tqdm(desc="calibrate", unit="view", disable=None) as bar:
-            result = calibrate_path(source, params, topics=topics, lenses=lenses, progress=bar.update)
-    written = save_calibration(result, output)
     stem = os.path.splitext(output)[0]
     image, detections = overlay or f"{stem}.overlay.png", sheet or f"{stem}.detections.png"
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", CalibrationWarning)  # the report below says them
+            with tqdm(desc="calibrate", unit="view", disable=None) as bar:
+                result = calibrate_path(source, params, topics=topics, lenses=lenses, progress=bar.update)
+    except CalibrationError as exc:
+        report = getattr(exc, "report", None)
+        if report is None or not report.views:
+            raise
+        os.makedirs(os.path.dirname(os.path.abspath(detections)), exist_ok=True)
+        write_sheet(source, report, detections, every=every, topics=topics)
+        raise UserError(f"{exc}\nno calibration written; the views are drawn in {detections}") from exc
+    written = save_calibration(result, output)
     write_pictures(source, result, image, detections, every=every, topics=topics)
     _report(result)
     click.echo("wrote " + ", ".join([*written, image, detections]))

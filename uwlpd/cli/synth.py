@@ -123,6 +123,11 @@ def robot(
     help="Image size factor.",
 )
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
+@click.option("--no-depth", is_flag=True, help="Record color and thermal only (a rig without a depth camera).")
+@click.option(
+    "--thermal-k1", type=click.FloatRange(-0.6, 0.3), default=0.0, show_default=True,
+    help="Radial distortion of the thermal lens (barrel: negative, e.g. -0.3); its CameraInfo carries it.",
+)
 @click.option(
     "--id", "recording_id", default="synth-calib", show_default=True, help="Recording directory name."
 )
@@ -136,6 +141,8 @@ def calibration(
     poses: int,
     scale: float,
     seed: int,
+    no_depth: bool,
+    thermal_k1: float,
     recording_id: str,
     overwrite: bool,
 ) -> None:
@@ -155,6 +162,8 @@ def calibration(
             poses=poses,
             scale=scale,
             seed=seed,
+            depth=not no_depth,
+            thermal_k1=thermal_k1,
         )
     )
     click.echo(str(write_calibration_recording(out, params, fmt, overwrite=overwrite)))

@@ -21,7 +21,7 @@ from uwlpd.calib.calibrate import load_calibration
 from uwlpd.errors import IngestError, UwlpdError
 from uwlpd.groundtruth import GroundTruthParams
 from uwlpd.ingest.trial import convert_recording
-from uwlpd.meta.calibration import CalibrationMeta
+from uwlpd.meta.calibration import Calibration, CalibrationMeta
 from uwlpd.meta.dataset import DatasetInfo
 from uwlpd.meta.radiometry import ThermalRadiometry
 from uwlpd.recordings.base import read_sidecar
@@ -128,12 +128,12 @@ def ingest(
     """
     options = options or IngestOptions()
     paths = [os.fspath(p) for p in recordings]
-    loaded = load_calibration(calibration_path)
-    meta, points_color, points_thermal = loaded.meta, loaded.points_color, loaded.points_thermal
+    calibration = load_calibration(calibration_path)
+    meta = calibration.meta
     kind = options.format or detect_format(dataset_url, for_create=True)
     if kind == "hdf5":
         return _ingest_via_zarr(paths, calibration_path, dataset_url, options, progress)
-    _prepare(dataset_url, kind, meta, points_color, points_thermal, options)
+    _prepare(dataset_url, kind, calibration, options)
     todo, report = _plan(paths, dataset_url, options)
     for outcome in _run(todo, dataset_url, meta, options):
         report.outcomes.append(outcome)
@@ -150,20 +150,15 @@ def ingest(
     return report
 
 
-def _prepare(url: str, kind: str, meta: CalibrationMeta, points_color: object, points_thermal: object,
-             options: IngestOptions) -> None:
-    import numpy as np
-
+def _prepare(url: str, kind: str, calibration: Calibration, options: IngestOptions) -> None:
     from uwlpd.store.backend import backend_class
 
     if not backend_class(kind).exists(url):
         info = options.info or DatasetInfo(name=os.path.splitext(os.path.basename(url.rstrip("/")))[0] or "uwlpd")
         DatasetWriter.create(url, info, format=kind).close()
     with DatasetWriter.open(url) as writer:
-        if meta.calibration_id not in writer.backend.children(layout.CALIBRATIONS):
-            pc = np.zeros((0, 2), np.float32) if points_color is None else points_color
-            pt = np.zeros((0, 2), np.float32) if points_thermal is None else points_thermal
-            writer.add_calibration(meta, pc, pt)  # type: ignore[arg-type]
+        if calibration.id not in writer.backend.children(layout.CALIBRATIONS):
+            writer.add_calibration(calibration.meta, calibration.points_color, calibration.points_thermal)
         if options.resume:
             for name in writer.backend.children(layout.TRIALS):
                 if name.startswith(layout.PARTIAL_PREFIX) or name.startswith(layout.TRASH_PREFIX):

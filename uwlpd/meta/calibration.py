@@ -131,6 +131,8 @@ class CalibrationReport:
         warnings: what the user should know (lens estimated from too few views, ...).
         corners_color, corners_thermal: view -> (cols * rows, 2) raw corners where each camera
             found the board (thermal in the color corners' order where both did).
+        rmse_thermal_px: per view, the fit's residual (thermal px), once fitted.
+        alone_rmse_thermal_px: per view, the residual of a map fitted to that view alone.
     """
 
     views: list[str] = field(default_factory=list)
@@ -141,6 +143,8 @@ class CalibrationReport:
     warnings: list[str] = field(default_factory=list)
     corners_color: dict[str, np.ndarray] = field(default_factory=dict)
     corners_thermal: dict[str, np.ndarray] = field(default_factory=dict)
+    rmse_thermal_px: dict[str, float] = field(default_factory=dict)
+    alone_rmse_thermal_px: dict[str, float] = field(default_factory=dict)
 
     @property
     def found_both(self) -> list[str]:

@@ -1,7 +1,8 @@
 """Format v1 storage: layout, Zarr and HDF5 backends, writer, reader, catalog and queries."""
 
+from uwlpd.meta.calibration import Calibration
 from uwlpd.store.catalog import Catalog, flatten_meta
-from uwlpd.store.dataset import Calibration, Dataset, LazyArray, Trial, create_dataset, open_dataset
+from uwlpd.store.dataset import Dataset, LazyArray, Trial, create_dataset, open_dataset
 from uwlpd.store.writer import DatasetWriter
 
 __all__ = [

@@ -171,14 +171,15 @@ class DatasetWriter:
     # -- calibrations -----------------------------------------------------------------
 
     def add_calibration(
-        self, meta: CalibrationMeta | Mapping[str, Any], points_color: np.ndarray,
-        points_thermal: np.ndarray, *, overwrite: bool = False,
+        self, meta: CalibrationMeta | Mapping[str, Any], points_color: np.ndarray | None,
+        points_thermal: np.ndarray | None, *, overwrite: bool = False,
     ) -> CalibrationMeta:
-        """Write a calibration with its corresponding corner sets ((N, 2) float32, px)."""
+        """Write a calibration with its corresponding corner sets ((N, 2) float32, px; ``None``:
+        a calibration whose corners were not kept, stored as (0, 2))."""
         cal = meta if isinstance(meta, CalibrationMeta) else validate_model(CalibrationMeta, meta, "CalibrationMeta")
         cid = cal.calibration_id
-        pc = np.asarray(points_color, dtype=np.float32)
-        pt = np.asarray(points_thermal, dtype=np.float32)
+        pc = np.asarray(np.zeros((0, 2)) if points_color is None else points_color, dtype=np.float32)
+        pt = np.asarray(np.zeros((0, 2)) if points_thermal is None else points_thermal, dtype=np.float32)
         if pc.ndim != 2 or pc.shape[1] != 2 or pc.shape != pt.shape:
             raise LayoutError(
                 f"calibration {cid!r}: points_color {pc.shape} and points_thermal {pt.shape} must both "

@@ -191,7 +191,7 @@ def _frame_images(
         temp[front_t] = on_t[front_t] * board_c + (1 - on_t[front_t]) * temp[front_t]
     rgb = np.asarray(cv2.GaussianBlur(rgb, (0, 0), 0.6), np.uint8)
     if lens_grid is not None:  # through the thermal lens: each raw pixel sees its undistorted point
-        temp = np.asarray(cv2.remap(temp, lens_grid[0], lens_grid[1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE))
+        temp = np.asarray(cv2.remap(temp, *lens_grid, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE))
     temp = np.asarray(cv2.GaussianBlur(temp, (0, 0), 1.3 * params.scale), np.float32)
     if params.noise:
         rgb = np.clip(rgb + 2.0 * rng.standard_normal(rgb.shape, dtype=np.float32), 0, 255).astype(np.uint8)
