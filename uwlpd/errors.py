@@ -7,6 +7,8 @@ file, trial or field that is wrong and, where there is one, what to do about it.
 
 from __future__ import annotations
 
+from typing import Any
+
 
 class UwlpdError(Exception):
     """Root of every error uwlpd raises on purpose."""
@@ -289,7 +291,14 @@ class EvaluationError(UwlpdError, ValueError):
 
 
 class CalibrationError(UwlpdError, ValueError):
-    """A calibration cannot be computed or is too poor to use."""
+    """A calibration cannot be computed or is too poor to use.
+
+    Attributes:
+        report: what was found in the views before it failed (a ``CalibrationReport``), when
+            there were views, so that they can still be drawn; else ``None``.
+    """
+
+    report: Any = None
 
 
 class CalibrationWarning(UwlpdWarning):

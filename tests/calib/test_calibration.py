@@ -215,3 +215,58 @@ def test_cli_calibrate(board_recording: Path, tmp_path: Path) -> None:
     assert json.loads(out.read_text())["parallax_px_m"] is None
     bad = CliRunner().invoke(cli, ["calibrate", str(board_recording), "-o", str(out), "--board", "7x7"])
     assert bad.exit_code == 1 and "7x7 board was found in color in 0 of" in bad.stderr
+
+
+def test_a_format_1_1_calibration_still_loads(tmp_path: Path) -> None:
+    """Written before lenses and mappings: no mapping, lenses or thermal-px fields."""
+    old = {"calibration_id": "old", "affine": AFFINE.tolist(), "rmse_px": 0.3, "frame_rmse_px": {"f0": 0.3},
+           "frames_used": ["f0"], "color_size": [640, 480], "thermal_size": [640, 512],
+           "parallax_px_m": [2.0, -8.0], "reference_depth_m": 0.6}
+    path = tmp_path / "old.json"
+    path.write_text(json.dumps(old))
+    loaded = load_calibration(str(path))
+    assert loaded.meta.mapping == "affine" and loaded.meta.thermal_lens is None and loaded.points_color is None
+    assert loaded.map.is_affine and loaded.map.parallax is not None
+    probe = grid()
+    np.testing.assert_allclose(loaded.map.to_color(probe, np.full(len(probe), 1 / 0.6)), apply_affine(AFFINE, probe))
+
+
+@pytest.mark.parametrize("turns", range(4))
+def test_square_board_order_made_to_correspond(turns: int) -> None:
+    """A square board may come out transposed as well as reversed: all eight orders come back."""
+    board = BoardSpec(cols=5, rows=5)
+    color = grid(5, 5)
+    thermal = apply_affine(np.array([[0.9, 0.03, 4.0], [-0.02, 0.95, -2.0]]), color).reshape(5, 5, 2)
+    for transposed in (False, True):
+        scrambled = np.rot90(thermal, turns, axes=(0, 1))
+        scrambled = scrambled.transpose(1, 0, 2) if transposed else scrambled
+        np.testing.assert_allclose(orient_like(scrambled.reshape(-1, 2), color, board), thermal.reshape(-1, 2))
+
+
+def test_views_of_different_sizes_are_refused(board_recording: Path) -> None:
+    frames = list(board_frames(str(board_recording)))[:4]
+    small = frames[2]
+    frames[2] = BoardFrame(small.name, small.color[:-8], small.thermal, None)
+    with pytest.raises(CalibrationError, match=rf"view {small.name} is color \d+x\d+, thermal .* but the first view"):
+        calibrate(frames)
+
+
+def test_damaged_calibration_files_are_typed_errors(board_recording: Path, tmp_path: Path) -> None:
+    path = tmp_path / "calib.json"
+    save_calibration(calibrate_path(str(board_recording)), str(path))
+    points = tmp_path / "calib.points.npz"
+    np.savez(points, points_color=np.zeros((3, 2), np.float32), points_thermal=np.zeros((3, 2), np.float32))
+    with pytest.raises(CalibrationError, match=r"calib\.points\.npz: corners \(3, 2\) / \(3, 2\) do not belong"):
+        load_calibration(str(path))
+    points.write_bytes(b"PK\x03\x04 not a zip")
+    with pytest.raises(CalibrationError, match="not a readable corner file"):
+        load_calibration(str(path))
+    path.write_bytes(b"\xff\xfe\x00garbage")
+    with pytest.raises(CalibrationError, match="cannot read calibration JSON"):
+        load_calibration(str(path))
+
+
+def test_cli_refuses_bad_option_values(board_recording: Path, tmp_path: Path) -> None:
+    for option in (["--max-rmse", "0"], ["--min-frames", "0"], ["--every", "0"]):
+        run = CliRunner().invoke(cli, ["calibrate", str(board_recording), "-o", str(tmp_path / "c.json"), *option])
+        assert run.exit_code == 2 and "Traceback" not in run.output and "Invalid value" in run.output

@@ -169,3 +169,40 @@ def test_registration_through_the_stored_lens(barrel: Path) -> None:
         found = orient_like(found, pc, result.meta.board)
         errors[name] = float(np.sqrt(np.mean(np.sum((found - pc) ** 2, axis=1))))
     assert errors["lens"] < 1.0 < errors["affine"], errors
+
+
+def test_no_ghost_beyond_the_lens_fold() -> None:
+    """Strong barrel distortion turns back past its fold radius: points beyond it are not imaged,
+    so color pixels far outside the thermal view are not 'seen' through the fold."""
+    lens = Lens(np.array([[686.0, 0, 320.0], [0, 686.0, 256.0], [0, 0, 1]]), np.array([-0.6, 0, 0, 0, 0]))
+    assert lens.fold_radius() == pytest.approx(np.sqrt(1 / 1.8), abs=1e-3)
+    far = np.array([[320.0 - 686.0 * 1.2, 256.0]])  # normalized radius 1.2, beyond the fold (0.745)
+    assert np.isnan(lens.distort(far)).all()
+    mapping = ThermalMap(np.array([[1.0, 0.0, 320.0], [0.0, 1.0, 0.0]]), thermal_lens=lens)  # a 1280-wide color view
+    valid = valid_mask(mapping, (640, 512), (1280, 512))
+    assert not valid[256, :40].any()  # left edge of the color view: 640 px left of the thermal centre
+    assert valid[256, 640]
+
+
+def test_bad_camera_files_are_typed_errors(tmp_path: Path) -> None:
+    broken = tmp_path / "broken.yml"
+    broken.write_text("%YAML:1.0\n---\ncamera_matrix: !!opencv-matrix\n   rows: 3\n   data: [1, 2\n")
+    with pytest.raises(CalibrationError, match=r"broken\.yml: not a readable OpenCV YAML file"):
+        read_camera_yaml(str(broken))
+    base = {"image_width": 64, "image_height": 48,
+            "camera_matrix": {"data": [50.0, 0, 32.0, 0, 50.0, 24.0, 0, 0, 1]}}
+    odd = tmp_path / "odd.yaml"
+    odd.write_text(yaml.safe_dump({**base, "distortion_coefficients": {"data": [-0.1, 0.0, 0.0]}}))
+    with pytest.raises(CalibrationError, match=r"odd\.yaml: 3 distortion coefficients; OpenCV's model takes 0, 4, 5"):
+        read_camera_yaml(str(odd))
+    fisheye = tmp_path / "fisheye.yaml"
+    fisheye.write_text(yaml.safe_dump({**base, "distortion_model": "equidistant",
+                                       "distortion_coefficients": {"data": [0.1, 0.0, 0.0, 0.0]}}))
+    with pytest.raises(CalibrationError, match="distortion_model 'equidistant' is not supported"):
+        read_camera_yaml(str(fisheye))
+
+
+def test_a_file_and_an_estimate_for_one_lens_conflict(barrel: Path) -> None:
+    given = read_camera_yaml_like(640, 512)
+    with pytest.raises(CalibrationError, match="given by a camera file and asked to be estimated"):
+        calibrate_path(str(barrel), CalibrationParams(estimate_lenses=("thermal",)), lenses={"thermal": given})

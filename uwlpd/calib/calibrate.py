@@ -14,6 +14,7 @@ import json
 import os
 import re
 import warnings
+import zipfile
 from collections.abc import Callable, Iterable, Mapping
 from typing import Literal
 
@@ -23,7 +24,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from uwlpd import __version__
 from uwlpd.calib.detect import find_corners, find_thermal_corners, orient_like, to_gray_u8
 from uwlpd.calib.fit import MapFit, fit_frames, views_spread_px
-from uwlpd.calib.lens import estimate_lens
+from uwlpd.calib.lens import DISTORTION_LENGTHS, estimate_lens
 from uwlpd.calib.sources import BoardFrame, board_frames
 from uwlpd.errors import CalibrationError, CalibrationWarning
 from uwlpd.meta.base import validate_model
@@ -100,9 +101,10 @@ def calibrate(
     """Fit the thermal -> color map over every view where both cameras see the board.
 
     Args:
-        lenses: ``{"color": ..., "thermal": ...}`` lenses given by the user (camera files);
-            a camera without one takes the recording's CameraInfo when it has distortion, or
-            is estimated when ``params.estimate_lenses`` names it, else has none.
+        lenses: ``{"color": ..., "thermal": ...}`` lenses given by the user (camera files).
+            A camera's lens is, in this order: estimated from the views when
+            ``params.estimate_lenses`` names it (asking for that and giving a file is an error),
+            the given one, the recording's CameraInfo when it has distortion, or none.
 
     Raises:
         CalibrationError: fewer than ``min_frames`` views with a board in both cameras (saying
@@ -117,7 +119,13 @@ def calibrate(
     sizes: dict[Camera, tuple[int, int]] = {}
     infos: dict[str, LensMeta] = {}
     for frame in frames:
-        sizes = sizes or {"color": _size(frame.color), "thermal": _size(frame.thermal)}
+        here: dict[Camera, tuple[int, int]] = {"color": _size(frame.color), "thermal": _size(frame.thermal)}
+        sizes = sizes or here
+        if here != sizes:
+            raise CalibrationError(
+                f"{where}: view {frame.name} is {_sizes(here)} but the first view was {_sizes(sizes)}; every view "
+                "of a calibration must come from the same two cameras at the same sizes"
+            )
         infos = infos or (_camera_info_lenses(frame) if params.camera_info else {})
         report.views.append(frame.name)
         found = detect_view(frame, params.board)
@@ -159,7 +167,7 @@ def calibrate(
 def _failed(message: str, report: CalibrationReport) -> CalibrationError:
     """The error, carrying what was found (``.report``) so that a caller can still draw the views."""
     error = CalibrationError(message)
-    error.report = report  # type: ignore[attr-defined]
+    error.report = report
     return error
 
 
@@ -167,11 +175,24 @@ def _size(image: np.ndarray) -> tuple[int, int]:
     return int(image.shape[1]), int(image.shape[0])
 
 
+def _sizes(sizes: Mapping[Camera, tuple[int, int]]) -> str:
+    return ", ".join(f"{camera} {w}x{h}" for camera, (w, h) in sizes.items())
+
+
 def _camera_info_lenses(frame: BoardFrame) -> dict[str, LensMeta]:
-    """Lenses of a recording's CameraInfo messages, where they have distortion."""
+    """Lenses of a recording's CameraInfo messages, where they have distortion.
+
+    Raises:
+        CalibrationError: a CameraInfo with a distortion OpenCV's model cannot take.
+    """
     out = {}
     for camera, model in (("color", frame.color_camera), ("thermal", frame.thermal_camera)):
         if model is not None and any(model.distortion):
+            if len(model.distortion) not in DISTORTION_LENGTHS:
+                raise CalibrationError(
+                    f"the {camera} CameraInfo has {len(model.distortion)} distortion coefficients; OpenCV's model "
+                    f"takes {', '.join(map(str, DISTORTION_LENGTHS))} (--ignore-camera-info leaves it out)"
+                )
             out[camera] = LensMeta(**model.model_dump(), source="camera_info")
     return out
 
@@ -180,6 +201,10 @@ def _lenses(params: CalibrationParams, given: Mapping[str, LensMeta], corners: M
             sizes: Mapping[Camera, tuple[int, int]], report: CalibrationReport) -> dict[str, LensMeta]:
     chosen = dict(given)
     for camera in params.estimate_lenses:
+        if camera in given and given[camera].source == "file":
+            raise CalibrationError(
+                f"the {camera} lens is given by a camera file and asked to be estimated; choose one"
+            )
         views = list(corners[camera].values())
         lens, notes = estimate_lens(views, params.board, sizes[camera], camera)
         chosen[camera] = lens
@@ -317,20 +342,25 @@ def save_calibration(calibration: Calibration, path: str) -> list[str]:
         raise CalibrationError(f"{path}: cannot create the folder {folder} ({exc.strerror})") from None
     stem = os.path.splitext(path)[0]
     points = f"{stem}.points.npz"
-    tmp_json, tmp_npz = f"{path}.partial", f"{stem}.points.partial.npz"
+    tag = f"{os.getpid()}.partial"  # two runs writing the same file never share a temporary name
+    tmp_json, tmp_npz = f"{path}.{tag}", f"{stem}.points.{tag}.npz"
+    pc, pt = calibration.points_color, calibration.points_thermal
+    keep_points = pc is not None and pt is not None
     try:
         with open(tmp_json, "w", encoding="utf-8") as fh:
             json.dump(calibration.meta.model_dump(mode="json"), fh, indent=2)
-        if calibration.points_color is not None and calibration.points_thermal is not None:
-            np.savez(tmp_npz, points_color=calibration.points_color, points_thermal=calibration.points_thermal)
+        if keep_points:
+            np.savez(tmp_npz, points_color=np.asarray(pc), points_thermal=np.asarray(pt))
             os.replace(tmp_npz, points)
+        elif os.path.exists(points):  # an older calibration's corners must not pair with this one
+            os.remove(points)
         os.replace(tmp_json, path)
     except OSError as exc:
         for leftover in (tmp_json, tmp_npz):
             if os.path.exists(leftover):
                 os.remove(leftover)
         raise CalibrationError(f"{path}: cannot write the calibration ({exc.strerror})") from None
-    return [path, points]
+    return [path, points] if keep_points else [path]
 
 
 def load_calibration(path: str) -> Calibration:
@@ -338,11 +368,21 @@ def load_calibration(path: str) -> Calibration:
     try:
         with open(path, encoding="utf-8") as fh:
             data = json.load(fh)
-    except (OSError, json.JSONDecodeError) as exc:
+    except (OSError, ValueError) as exc:  # ValueError: not JSON, or not UTF-8
         raise CalibrationError(f"{path}: cannot read calibration JSON ({exc})") from None
-    meta = validate_model(CalibrationMeta, data, f"calibration {path}")
+    meta: CalibrationMeta = validate_model(CalibrationMeta, data, f"calibration {path}")
     points = f"{os.path.splitext(path)[0]}.points.npz"
-    if os.path.isfile(points):
+    if not os.path.isfile(points):
+        return Calibration(meta)
+    try:
         with np.load(points) as npz:
-            return Calibration(meta, npz["points_color"], npz["points_thermal"])
-    return Calibration(meta)
+            pc, pt = np.asarray(npz["points_color"]), np.asarray(npz["points_thermal"])
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:
+        raise CalibrationError(f"{points}: not a readable corner file ({exc})") from None
+    expected = (len(meta.frames_used) * meta.board.cols * meta.board.rows, 2)
+    if pc.shape != expected or pt.shape != expected:
+        raise CalibrationError(
+            f"{points}: corners {pc.shape} / {pt.shape} do not belong to {path} ({len(meta.frames_used)} views of "
+            f"{meta.board.cols}x{meta.board.rows} corners make {expected}); recalibrate or remove the file"
+        )
+    return Calibration(meta, pc, pt)

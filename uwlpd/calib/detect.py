@@ -114,18 +114,21 @@ def orient_like(points: np.ndarray, reference: np.ndarray, board: BoardSpec) -> 
     two cameras look at the scene from nearly the same side and upright, so the grid's row and
     column directions must point the same way in both images. Among the four orderings of the
     grid (as found, reversed rows, reversed columns, both), the one whose row and column
-    directions agree best with the reference is chosen.
+    directions agree best with the reference is chosen. A square board (cols = rows) may also
+    come out transposed; its four transposed orderings are tried too.
     """
     grid = points.reshape(board.rows, board.cols, 2)
     ref = reference.reshape(board.rows, board.cols, 2)
+    grids = [grid, grid.transpose(1, 0, 2)] if board.rows == board.cols else [grid]
     best, best_score = points, -np.inf
-    for flip_rows in (False, True):
-        for flip_cols in (False, True):
-            cand = grid[::-1] if flip_rows else grid
-            cand = cand[:, ::-1] if flip_cols else cand
-            score = _direction_agreement(cand, ref)
-            if score > best_score:
-                best, best_score = cand.reshape(-1, 2), score
+    for base in grids:
+        for flip_rows in (False, True):
+            for flip_cols in (False, True):
+                cand = base[::-1] if flip_rows else base
+                cand = cand[:, ::-1] if flip_cols else cand
+                score = _direction_agreement(cand, ref)
+                if score > best_score:
+                    best, best_score = cand.reshape(-1, 2), score
     return np.ascontiguousarray(best)
 
 

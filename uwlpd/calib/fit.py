@@ -72,7 +72,8 @@ def fit_homography_parallax(points_thermal: np.ndarray, points_color: np.ndarray
     pc = np.asarray(points_color, np.float64)
     w = np.asarray(inverse_depth, np.float64) - 1.0 / reference_depth_m
     parallax = np.zeros(2)
-    for _ in range(iterations):
+    h = fit_homography(pt, pc)
+    for _ in range(max(iterations, 1)):
         h = fit_homography(pt, pc - np.outer(w, parallax))
         residual = pc - project_points(h, pt)
         parallax = np.linalg.lstsq(w[:, None], residual, rcond=None)[0][0]

@@ -4,7 +4,8 @@ A camera YAML is either OpenCV's (``%YAML:1.0``, ``camera_matrix`` and ``distort
 as ``!!opencv-matrix``, ``image_width``/``image_height``) or ROS's ``camera_info`` file
 (``image_width``, ``image_height``, ``camera_matrix: {data: [...]}``,
 ``distortion_coefficients: {data: [...]}``). Estimation uses ``cv2.calibrateCamera`` on the
-board's known grid with radial ``k1, k2`` only: a few board views cannot pin down more.
+board's known grid with radial ``k1`` only and square pixels: a few board views cannot pin down
+more, and a second radial term extrapolates badly into image corners no board reached.
 """
 
 from __future__ import annotations
@@ -20,6 +21,10 @@ import yaml
 from uwlpd.errors import CalibrationError
 from uwlpd.meta.calibration import BoardSpec, LensMeta
 
+DISTORTION_LENGTHS = (0, 4, 5, 8, 12, 14)
+"""How many distortion coefficients OpenCV's standard camera model takes."""
+PINHOLE_MODELS = ("plumb_bob", "rational_polynomial")
+"""ROS ``distortion_model`` names of that model (``equidistant``, the fisheye one, is another)."""
 MIN_LENS_VIEWS = 4
 """Fewer board views than this give a lens estimate with a warning."""
 MAX_RELATIVE_STD = 0.05
@@ -50,6 +55,15 @@ def read_camera_yaml(path: str, source_size: tuple[int, int] | None = None) -> L
         raise CalibrationError(
             f"{path}: a camera file needs image_width, image_height and a 3x3 camera_matrix ({exc})"
         ) from None
+    if d.size not in DISTORTION_LENGTHS:
+        raise CalibrationError(
+            f"{path}: {d.size} distortion coefficients; OpenCV's model takes {', '.join(map(str, DISTORTION_LENGTHS))}"
+        )
+    if str(values.get("distortion_model", "plumb_bob")) not in PINHOLE_MODELS:
+        raise CalibrationError(
+            f"{path}: distortion_model {values.get('distortion_model')!r} is not supported; "
+            f"uwlpd models lenses as {' or '.join(PINHOLE_MODELS)} (OpenCV's standard model)"
+        )
     if source_size is not None and (width, height) != tuple(source_size):
         raise CalibrationError(
             f"{path}: the camera file is for {width}x{height} images, these are {source_size[0]}x{source_size[1]}"
@@ -59,7 +73,10 @@ def read_camera_yaml(path: str, source_size: tuple[int, int] | None = None) -> L
 
 
 def _opencv_yaml(path: str) -> dict[str, Any]:
-    storage = cv2.FileStorage(path, cv2.FILE_STORAGE_READ)
+    try:
+        storage = cv2.FileStorage(path, cv2.FILE_STORAGE_READ)
+    except (cv2.error, SystemError) as exc:
+        raise CalibrationError(f"{path}: not a readable OpenCV YAML file ({str(exc).strip()[:200]})") from None
     try:
         if not storage.isOpened():
             raise CalibrationError(f"{path}: not a readable OpenCV YAML file")
@@ -99,7 +116,7 @@ def board_object_points(board: BoardSpec) -> np.ndarray:
 
 def estimate_lens(views: Sequence[np.ndarray], board: BoardSpec, size: tuple[int, int],
                   camera: str) -> tuple[LensMeta, list[str]]:
-    """Intrinsics and radial distortion (``k1, k2``) of one camera from its board corners.
+    """Intrinsics and radial distortion (``k1``) of one camera from its board corners.
 
     Args:
         views: per view (cols * rows, 2) raw corners. size: (width, height). camera: name for messages.

@@ -166,6 +166,12 @@ def frames_from_recording(path: str, every: int = 1,
                          thermal_topic=topics.get("thermal"))
     color, thermal = rec.require("color", "thermal")  # depth is optional
     depth = rec.streams.get("depth")
+    if depth is not None and depth.frames.shape[1:3] != color.frames.shape[1:3]:
+        raise CalibrationError(
+            f"{path}: depth frames are {depth.frames.shape[2]}x{depth.frames.shape[1]} but color frames "
+            f"{color.frames.shape[2]}x{color.frames.shape[1]}; depth must be registered to color (choose its "
+            "stream with --depth-topic)"
+        )
     index, residual = nearest(color.stamps_ns, thermal.stamps_ns)
     depth_index, depth_residual = nearest(color.stamps_ns, depth.stamps_ns) if depth is not None else (None, None)
     tolerance = frame_period_ns(color.stamps_ns) // 2 if len(color) > 1 else np.iinfo(np.int64).max

@@ -16,10 +16,12 @@ from uwlpd.cli.common import UserError, handle_errors
 @click.option("-o", "--output", default="calib.json", show_default=True, type=click.Path(dir_okay=False),
               help="CalibrationMeta JSON to write (corners go to <stem>.points.npz beside it); folders are created.")
 @click.option("--board", default="9x6", show_default=True, help="Inner corners, COLSxROWS.")
-@click.option("--max-rmse", type=float, default=2.0, show_default=True,
+@click.option("--max-rmse", type=click.FloatRange(0, min_open=True), default=2.0, show_default=True,
               help="Refuse a fit worse than this, thermal px.")
-@click.option("--min-frames", type=int, default=3, show_default=True, help="Fewest views with the board.")
-@click.option("--every", type=int, default=1, show_default=True, help="Use every n-th frame of a recording.")
+@click.option("--min-frames", type=click.IntRange(min=1), default=3, show_default=True,
+              help="Fewest views with the board.")
+@click.option("--every", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Use every n-th frame of a recording.")
 @click.option("--mapping", type=click.Choice(["affine", "homography"]), default="affine", show_default=True,
               help="Mapping model ingest registers with; the report gives the residuals of both.")
 @click.option("--estimate-lens", type=click.Choice(["thermal", "color", "both"]), default=None,
@@ -47,7 +49,7 @@ def calibrate(source: str, output: str, board: str, max_rmse: float, min_frames:
     from uwlpd.calib.calibrate import CalibrationParams, calibrate_path, save_calibration
     from uwlpd.calib.lens import read_camera_yaml
     from uwlpd.calib.overlay import write_pictures, write_sheet
-    from uwlpd.errors import CalibrationError, CalibrationWarning
+    from uwlpd.errors import CalibrationError, CalibrationWarning, UwlpdError
     from uwlpd.meta.calibration import BoardSpec
 
     try:
@@ -70,11 +72,14 @@ def calibrate(source: str, output: str, board: str, max_rmse: float, min_frames:
             with tqdm(desc="calibrate", unit="view", disable=None) as bar:
                 result = calibrate_path(source, params, topics=topics, lenses=lenses, progress=bar.update)
     except CalibrationError as exc:
-        report = getattr(exc, "report", None)
+        report = exc.report
         if report is None or not report.views:
             raise
-        os.makedirs(os.path.dirname(os.path.abspath(detections)), exist_ok=True)
-        write_sheet(source, report, detections, every=every, topics=topics)
+        try:
+            os.makedirs(os.path.dirname(os.path.abspath(detections)), exist_ok=True)
+            write_sheet(source, report, detections, every=every, topics=topics)
+        except (OSError, UwlpdError):
+            raise UserError(f"{exc}\nno calibration written") from exc
         raise UserError(f"{exc}\nno calibration written; the views are drawn in {detections}") from exc
     written = save_calibration(result, output)
     write_pictures(source, result, image, detections, every=every, topics=topics)

@@ -200,8 +200,10 @@ class Calibration:
         Raises:
             KeyError: the view was not used or the points were not kept.
         """
-        if self.points_color is None or self.points_thermal is None or view not in self.meta.frames_used:
-            raise KeyError(f"calibration {self.id!r} keeps no corners of view {view!r}")
         n = self.meta.board.cols * self.meta.board.rows
+        kept = self.points_color is not None and self.points_thermal is not None and len(self.points_color) > 0
+        if not kept or view not in self.meta.frames_used:
+            raise KeyError(f"calibration {self.id!r} keeps no corners of view {view!r}")
+        assert self.points_color is not None and self.points_thermal is not None
         k = self.meta.frames_used.index(view)
         return self.points_thermal[k * n:(k + 1) * n], self.points_color[k * n:(k + 1) * n]

@@ -45,11 +45,26 @@ class Lens:
         if not self.distorted or not len(pts):
             return pts.reshape(-1, 2).copy()
         criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 1e-9)  # not the default 5 steps
-        out = cv2.undistortPoints(pts, self.k, self.d, None, None, self.k, criteria)
+        if hasattr(cv2, "undistortPointsIter"):  # OpenCV 4.x spells the iterated variant so
+            out = cv2.undistortPointsIter(pts, self.k, self.d, None, self.k, criteria)
+        else:
+            out = cv2.undistortPoints(pts, self.k, self.d, None, None, self.k, criteria)
         return np.asarray(out, np.float64).reshape(-1, 2)
 
+    def fold_radius(self) -> float:
+        """Normalized undistorted radius beyond which the radial polynomial turns back (barrel
+        distortion): points further out would land again inside the image. ``inf`` if it never does."""
+        k = np.zeros(3)
+        radial = self.d[[i for i in (0, 1, 4) if i < self.d.size]]
+        k[:radial.size] = radial
+        r = np.linspace(0.0, 4.0, 4001)
+        slope = 1 + 3 * k[0] * r**2 + 5 * k[1] * r**4 + 7 * k[2] * r**6  # d/dr of r (1 + k1 r^2 + ...)
+        turning = np.flatnonzero(slope <= 0)
+        return float(r[turning[0]]) if turning.size else float("inf")
+
     def distort(self, points: np.ndarray) -> np.ndarray:
-        """(N, 2) undistorted pixels -> (N, 2) raw pixels (where the lens puts them)."""
+        """(N, 2) undistorted pixels -> (N, 2) raw pixels (where the lens puts them); NaN for points
+        beyond the lens's fold radius, which it does not image."""
         pts = np.asarray(points, np.float64).reshape(-1, 2)
         if not self.distorted or not len(pts):
             return pts.copy()
@@ -57,7 +72,13 @@ class Lens:
         rays = np.hstack([normalized, np.ones((len(pts), 1))])
         zero = np.zeros(3)
         out, _ = cv2.projectPoints(rays, zero, zero, self.k, self.d)
-        return np.asarray(out, np.float64).reshape(-1, 2)
+        out = np.asarray(out, np.float64).reshape(-1, 2)
+        out[np.hypot(normalized[:, 0], normalized[:, 1]) > self.fold_radius()] = np.nan  # no image there
+        return out
+
+
+OUTSIDE_PX = -1.0e6
+"""Where a sample grid points for color pixels the thermal lens does not image: outside any image."""
 
 
 def project_points(matrix: np.ndarray, points: np.ndarray) -> np.ndarray:
@@ -147,7 +168,7 @@ class ThermalMap:
         if color_size not in self._grids:
             width, height = color_size
             v, u = np.mgrid[0:height, 0:width].astype(np.float64)
-            pts = self.to_thermal(np.stack([u.ravel(), v.ravel()], 1))
+            pts = np.nan_to_num(self.to_thermal(np.stack([u.ravel(), v.ravel()], 1)), nan=OUTSIDE_PX)
             grid = pts.reshape(height, width, 2).astype(np.float32)
             self._grids[color_size] = (np.ascontiguousarray(grid[..., 0]), np.ascontiguousarray(grid[..., 1]))
         return self._grids[color_size]
@@ -158,6 +179,7 @@ class ThermalMap:
         shape = np.broadcast_shapes(np.shape(u), np.shape(v), np.shape(inverse_depth))
         uu, vv = np.broadcast_to(u, shape).ravel(), np.broadcast_to(v, shape).ravel()
         pts = self.to_thermal(np.stack([uu, vv], 1), np.broadcast_to(inverse_depth, shape).ravel())
+        pts = np.nan_to_num(pts, nan=OUTSIDE_PX)
         return pts[:, 0].reshape(shape).astype(np.float32), pts[:, 1].reshape(shape).astype(np.float32)
 
 
