@@ -265,6 +265,19 @@ class ReleaseStorageError(ReleaseError, OSError):
     """The storage holding a release (a directory or an object store) could not be reached or read."""
 
 
+class ReleasePathError(ReleaseError, ValueError):
+    """A path in a release, in its manifest or in a dataset to release is unsafe: a symbolic
+    link, not a regular file, absolute, or leaving the release (``..``). The message names it."""
+
+
+class ReleaseBusyError(ReleaseError, BlockingIOError):
+    """Another process is building or publishing the same release; the message names its pid."""
+
+
+class SignatureError(ReleaseError, ValueError):
+    """A signing key, public key or release signature cannot be read, or does not match."""
+
+
 # --- models and evaluation --------------------------------------------------------------
 
 

@@ -1,7 +1,9 @@
 """``release build``: an immutable, checksummed, documented release of a dataset.
 
 The release is built in a hidden directory beside the output (``.<name>.partial-<hex>``),
-verified against its own manifest, and renamed into place; a failed build leaves nothing.
+verified against its own manifest, and renamed into place; a failed build leaves nothing. A
+build holds the output's lock (``uwlpd.release.staging``) and first removes the staging of an
+earlier build that was killed, so a rerun completes and leaves no leftover.
 Layout of a release (``docs/releases.md``)::
 
     RELEASE/
@@ -17,10 +19,10 @@ from __future__ import annotations
 import datetime as dt
 import os
 import shutil
-import uuid
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 from uwlpd import __version__
 from uwlpd.errors import LayoutError, ReleaseError, ReleaseExistsError
@@ -45,15 +47,13 @@ from uwlpd.release.manifest import (
 )
 from uwlpd.release.reading import read_manifest_bytes, release_tree, store_url
 from uwlpd.release.splits import resolve_splits
+from uwlpd.release.staging import output_lock, remove_stale_staging, staging_path, write_atomic
 from uwlpd.release.summary import ReleaseSummary, summarize, trials_csv
 from uwlpd.release.verify import verify_release
 from uwlpd.store import layout
 from uwlpd.store.backend import is_remote, local_path
 from uwlpd.store.dataset import open_dataset
 from uwlpd.store.validate import validate_dataset
-
-PARTIAL_PREFIX = "."
-"""Hidden name of a release being built: ``.<name>.partial-<hex>`` beside the output."""
 
 
 @storage_errors
@@ -82,23 +82,29 @@ def build_release(
     """
     semver_key(version)
     out = Path(output).absolute()
-    if out.exists():
-        raise ReleaseExistsError(f"{out} already exists; a release is immutable, choose a new directory")
+    _refuse_existing(out)
     job = _Job(source=_local_store(dataset), version=version, parent=_parent(parent), splits={},
                workers=workers or default_workers(), progress=progress)
     job.splits = dict(splits) if splits is not None else {
         n: s.query for n, s in (job.parent.manifest.splits.items() if job.parent else ())
     }
-    tmp = out.parent / f"{PARTIAL_PREFIX}{out.name}.partial-{uuid.uuid4().hex[:12]}"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp.mkdir()
-    try:
-        manifest = _build_in(tmp, job)
-        os.rename(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+    with output_lock(out, "built"):
+        _refuse_existing(out)
+        remove_stale_staging(out)
+        tmp = staging_path(out)
+        tmp.mkdir()
+        try:
+            manifest = _build_in(tmp, job)
+            os.rename(tmp, out)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
     return manifest
+
+
+def _refuse_existing(out: Path) -> None:
+    if os.path.lexists(out):
+        raise ReleaseExistsError(f"{out} already exists; a release is immutable, choose a new directory")
 
 
 @dataclass
@@ -123,6 +129,8 @@ def _local_store(dataset: str | os.PathLike[str]) -> Path:
     if is_remote(text):
         raise ReleaseError(f"{text}: build a release from a local dataset; copy it locally first")
     path = Path(local_path(text)).absolute()
+    if path.is_dir():
+        FileTree.at(path).sizes()  # refuses symbolic links and special files in the dataset
     report = validate_dataset(str(path))
     if not report.ok:
         raise LayoutError(f"{path} is not a valid dataset; fix it first:\n  " + "\n  ".join(report.problems))
@@ -140,10 +148,11 @@ def _parent(parent: str | os.PathLike[str] | None) -> _Parent | None:
 
 
 def _build_in(tmp: Path, job: _Job) -> ReleaseManifest:
-    store_format = "hdf5" if job.source.is_file() else "zarr"
+    store_format: Literal["zarr", "hdf5"] = "hdf5" if job.source.is_file() else "zarr"
     store = STORE_NAMES[store_format]
     _copy_store(job.source, tmp / store)
     _set_version(tmp / store, job.version)
+    _drop_leftovers(tmp / store)
     with open_dataset(tmp / store) as ds:
         trials, calibrations = dataset_digests(ds.backend, ds.trial_ids, ds.calibration_ids,
                                                workers=job.workers, progress=job.progress)
@@ -165,8 +174,8 @@ def _build_in(tmp: Path, job: _Job) -> ReleaseManifest:
     sizes = tree.sizes()
     files = hash_files(tree, sizes, sizes=sizes, workers=job.workers, progress=job.progress, desc="sha256")
     manifest = manifest.model_copy(update={"files": files})
-    _write_atomic(tmp / MANIFEST_NAME, manifest_bytes(manifest))
-    verify_release(tmp, workers=job.workers, progress=job.progress).raise_for_problems()
+    write_atomic(tmp / MANIFEST_NAME, manifest_bytes(manifest))
+    verify_release(tmp, workers=job.workers, progress=job.progress, digests=False).raise_for_problems()
     return manifest
 
 
@@ -183,10 +192,29 @@ def _copy_store(source: Path, target: Path) -> None:
         shutil.copy2(source, target)
         return
 
-    def hidden(_directory: str, names: list[str]) -> list[str]:
-        return [n for n in names if n.startswith((layout.PARTIAL_PREFIX, layout.TRASH_PREFIX))]
+    def leftovers(_directory: str, names: list[str]) -> list[str]:
+        return [n for n in names if is_leftover(n)]
 
-    shutil.copytree(source, target, ignore=hidden)
+    shutil.copytree(source, target, ignore=leftovers)
+
+
+def is_leftover(name: str) -> bool:
+    """Whether a file or directory name in a store is staging or trash, never data: hidden names
+    (``.partial-*``, ``.trash-*``, locks) and Zarr's interrupted writes (``zarr.<hex>.partial``)."""
+    return layout.is_hidden(name) or name.endswith(".partial")
+
+
+def _drop_leftovers(store: Path) -> None:
+    """Remove staging that writing the copy's version left in it, so the manifest never lists any."""
+    if not store.is_dir():
+        return
+    for directory, dirs, files in os.walk(store):
+        for name in [d for d in dirs if is_leftover(d)]:
+            dirs.remove(name)
+            shutil.rmtree(os.path.join(directory, name))
+        for name in files:
+            if is_leftover(name):
+                os.unlink(os.path.join(directory, name))
 
 
 def _set_version(store: Path, version: str) -> None:
@@ -194,12 +222,6 @@ def _set_version(store: Path, version: str) -> None:
         ds.writer.set_info(ds.info.model_copy(update={"version": version}))
         if not ds.catalog_is_current():
             ds.rebuild_catalog()
-
-
-def _write_atomic(path: Path, data: bytes) -> None:
-    partial = path.with_name(f".{path.name}.partial")
-    partial.write_bytes(data)
-    os.replace(partial, path)
 
 
 def _now() -> str:

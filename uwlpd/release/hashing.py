@@ -12,7 +12,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import os
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any, BinaryIO, ParamSpec, TypeVar
@@ -21,6 +21,7 @@ from tqdm import tqdm
 
 from uwlpd.errors import ReleaseStorageError, UwlpdError
 from uwlpd.release.manifest import FileEntry
+from uwlpd.release.paths import check_relpath, refuse_unsafe, relpath_problem, walk_local
 
 P = ParamSpec("P")
 R = TypeVar("R")
@@ -130,21 +131,50 @@ class FileTree:
         target = self.path(relpath) if relpath else self.base
         return os.path.exists(target) if self.fs is None else bool(self.fs.exists(target))
 
-    def sizes(self) -> dict[str, int]:
-        """Every file below the root (relative ``/`` path) and its size in bytes."""
+    def listing(self) -> tuple[dict[str, int], dict[str, str]]:
+        """Every entry below the root: ``(sizes, unsafe)``.
+
+        ``sizes`` maps each regular file (relative ``/`` path) to its size in bytes; ``unsafe``
+        maps each entry a release may not hold (a symbolic link, a special file, a name that
+        is not a safe relative path; ``uwlpd.release.paths``) to why. Links are never followed.
+        """
+        sizes: dict[str, int] = {}
+        unsafe: dict[str, str] = {}
         if self.fs is None:
-            return dict(_walk_local(self.base))
+            for rel, size_or_why in walk_local(self.base):
+                if isinstance(size_or_why, str):
+                    unsafe[rel] = size_or_why
+                else:
+                    sizes[rel] = size_or_why
+            return sizes, unsafe
         found = self.fs.find(self.base, detail=True)
         prefix = self.base + "/"
-        return {
-            p[len(prefix):]: int(info.get("size") or 0) for p, info in found.items()
-            if p.startswith(prefix) and info.get("type", "file") == "file"
-        }
+        for p, info in found.items():
+            if not p.startswith(prefix) or info.get("type", "file") != "file":
+                continue
+            rel = p[len(prefix):]
+            problem = relpath_problem(rel)
+            if problem is not None:
+                unsafe[rel] = f"unsafe name: {problem}"
+            else:
+                sizes[rel] = int(info.get("size") or 0)
+        return sizes, unsafe
+
+    def sizes(self) -> dict[str, int]:
+        """Every file below the root (relative ``/`` path) and its size in bytes.
+
+        Raises:
+            ReleasePathError: the tree holds a symbolic link, a special file or an unsafe name.
+        """
+        sizes, unsafe = self.listing()
+        refuse_unsafe(self.root, unsafe)
+        return sizes
 
     def open(self, relpath: str) -> BinaryIO:
-        """Open a file for reading in binary."""
+        """Open a file for reading in binary (a local symbolic link is refused, not followed)."""
         if self.fs is None:
-            return open(self.path(relpath), "rb", buffering=0)
+            fd = os.open(self.path(check_relpath(relpath)), os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0))
+            return open(fd, "rb", buffering=0)
         stream: BinaryIO = self.fs.open(self.path(relpath), "rb", block_size=4 * BLOCK_BYTES)
         return stream
 
@@ -157,14 +187,6 @@ class FileTree:
         """sha256 and size of one file."""
         with self.open(relpath) as fh:
             return hash_stream(fh)
-
-
-def _walk_local(base: str) -> Iterator[tuple[str, int]]:
-    for directory, _dirs, files in os.walk(base):
-        for name in files:
-            full = os.path.join(directory, name)
-            rel = os.path.relpath(full, base).replace(os.sep, "/")
-            yield rel, os.path.getsize(full)
 
 
 def hash_files(

@@ -11,15 +11,18 @@ from __future__ import annotations
 import hashlib
 import json
 import re
-from typing import Any
+from typing import Any, Literal
 
-from pydantic import Field, ValidationError
+from pydantic import Field, ValidationError, field_validator
 
 from uwlpd.errors import ManifestError
-from uwlpd.meta.base import StrictModel
+from uwlpd.meta.base import StrictModel, check_id
 from uwlpd.meta.dataset import SEMVER_PATTERN
+from uwlpd.release.paths import relpath_problem
 
 MANIFEST_NAME = "manifest.json"
+SIGNATURE_NAME = "manifest.json.sig"
+"""Detached ed25519 signature over the bytes of ``manifest.json`` (``uwlpd release sign``)."""
 CARD_NAME = "README.md"
 CROISSANT_NAME = "croissant.json"
 TRIALS_TABLE_NAME = "trials.csv"
@@ -74,13 +77,39 @@ class ReleaseManifest(StrictModel):
     format_version: str = Field(description="uwlpd_format of the dataset store.")
     uwlpd_version: str = Field(description="Version of uwlpd that built the release.")
     created: str = Field(description="ISO 8601 UTC time the release was built.")
-    store: str = Field(description="Path of the dataset store inside the release.")
-    store_format: str = Field(description="'zarr' or 'hdf5'.")
+    store: str = Field(description="Path of the dataset store inside the release (relative, '/').")
+    store_format: Literal["zarr", "hdf5"] = Field(description="'zarr' or 'hdf5'.")
     parent: ParentRelease | None = None
     splits: dict[str, Split] = Field(default_factory=dict)
     trials: dict[str, RecordDigest] = Field(default_factory=dict)
     calibrations: dict[str, RecordDigest] = Field(default_factory=dict)
     files: dict[str, FileEntry] = Field(default_factory=dict, description="Every file but the manifest.")
+
+    @field_validator("store")
+    @classmethod
+    def _store_inside(cls, value: str) -> str:
+        problem = relpath_problem(value)
+        if problem is not None:
+            raise ValueError(f"{value!r} must be a relative path inside the release ({problem})")
+        return value
+
+    @field_validator("files")
+    @classmethod
+    def _files_inside(cls, value: dict[str, FileEntry]) -> dict[str, FileEntry]:
+        for relpath in value:
+            problem = relpath_problem(relpath)
+            if problem is not None:
+                raise ValueError(f"file {relpath!r} must be a relative path inside the release ({problem})")
+            if relpath in (MANIFEST_NAME, SIGNATURE_NAME):
+                raise ValueError(f"{relpath} cannot list itself")
+        return value
+
+    @field_validator("trials", "calibrations")
+    @classmethod
+    def _ids(cls, value: dict[str, RecordDigest]) -> dict[str, RecordDigest]:
+        for rid in value:
+            check_id(rid, "id")
+        return value
 
 
 def canonical_json(value: Any) -> bytes:
@@ -109,18 +138,40 @@ def parse_manifest(data: bytes, where: str) -> ReleaseManifest:
     """
     try:
         raw = json.loads(data)
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+    except (UnicodeDecodeError, ValueError, RecursionError) as exc:  # JSONDecodeError is a ValueError
         raise ManifestError(f"{where} is not valid JSON: {exc}") from None
-    if isinstance(raw, dict) and raw.get("manifest_version", MANIFEST_VERSION) > MANIFEST_VERSION:
+    if not isinstance(raw, dict):
+        raise ManifestError(f"{where} is not a valid release manifest: a JSON object is expected, "
+                            f"not {type(raw).__name__}")
+    _check_manifest_version(raw.get("manifest_version", MANIFEST_VERSION), where)
+    try:
+        manifest = ReleaseManifest.model_validate(raw)
+    except ValidationError as exc:
+        problems = "; ".join(f"{'.'.join(map(str, e['loc'])) or '(top)'}: {e['msg']}" for e in exc.errors()[:10])
+        raise ManifestError(f"{where} is not a valid release manifest: {problems}") from None
+    if store_files(manifest.store, manifest.store_format) & set(manifest.files) == set():
+        raise ManifestError(f"{where} is not a valid release manifest: store: {manifest.store!r} is not among "
+                            "its files")
+    return manifest
+
+
+def _check_manifest_version(value: Any, where: str) -> None:
+    if not isinstance(value, int) or isinstance(value, bool):
+        raise ManifestError(f"{where} is not a valid release manifest: manifest_version: an integer is "
+                            f"expected, not {json.dumps(value)[:40]}")
+    if value > MANIFEST_VERSION:
         raise ManifestError(
-            f"{where} has manifest_version {raw['manifest_version']}, newer than this uwlpd reads "
+            f"{where} has manifest_version {value}, newer than this uwlpd reads "
             f"({MANIFEST_VERSION}): pip install --upgrade uwlpd"
         )
-    try:
-        return ReleaseManifest.model_validate(raw)
-    except ValidationError as exc:
-        problems = "; ".join(f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in exc.errors())
-        raise ManifestError(f"{where} is not a valid release manifest: {problems}") from None
+    if value < 1:
+        raise ManifestError(f"{where} is not a valid release manifest: manifest_version: {value} is not a "
+                            f"manifest version (this uwlpd reads 1 to {MANIFEST_VERSION})")
+
+
+def store_files(store: str, store_format: str) -> set[str]:
+    """The file that marks the store among a manifest's files: ``<store>/zarr.json`` or the HDF5 file."""
+    return {f"{store}/zarr.json"} if store_format == "zarr" else {store}
 
 
 def manifest_digest(data: bytes) -> str:

@@ -1,9 +1,13 @@
 """``release publish``: put a release on any fsspec target, verify it there, manifest last.
 
 Files are uploaded in parallel; then every file is re-read from the target (size and sha256)
-and compared with the manifest; only then is ``manifest.json`` written. A publish that fails
-or is interrupted leaves no manifest at the target, so readers and ``release verify`` see an
-incomplete release, never a half one; publishing again completes it.
+and compared with the manifest; only then are the signature (if the release is signed) and
+``manifest.json`` written, in one step each (a rename locally, one PUT on an object store). A
+publish that fails or is interrupted leaves no manifest at the target, so readers and
+``release verify`` see an incomplete release, never a half one; publishing again completes it.
+The local release may hold regular files only: a symbolic link is refused, never uploaded. A
+publish to a local directory holds the target's lock (``uwlpd.release.staging``); an object
+store has no lock, so publish one release to one prefix from one process at a time.
 
 Credentials and endpoints come from the usual places of the target's fsspec file system (for
 ``s3://``: ``AWS_ACCESS_KEY_ID``/``AWS_SECRET_ACCESS_KEY`` or a profile, ``AWS_ENDPOINT_URL``
@@ -12,17 +16,21 @@ for S3-compatible servers) or from ``storage_options`` (e.g. ``{"endpoint_url": 
 
 from __future__ import annotations
 
+import contextlib
 import os
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
+from pathlib import Path
 from typing import Any
 
 from tqdm import tqdm
 
 from uwlpd.errors import PublishError, ReleaseExistsError, ReleaseVerifyError
 from uwlpd.release.hashing import FileTree, default_workers, storage_errors
-from uwlpd.release.manifest import MANIFEST_NAME, ReleaseManifest, parse_manifest
+from uwlpd.release.manifest import MANIFEST_NAME, SIGNATURE_NAME, ReleaseManifest, parse_manifest
+from uwlpd.release.paths import check_regular_file
 from uwlpd.release.reading import read_manifest_bytes, release_tree
+from uwlpd.release.staging import output_lock, remove_stale_staging, write_atomic
 from uwlpd.release.verify import VerifyReport, check_files
 
 
@@ -50,22 +58,40 @@ def publish_release(
         PublishError: an upload failed or the target does not match after upload.
     """
     source = release_tree(release)
+    if source.remote:
+        raise PublishError(f"{source.root}: publish a local release; download it first")
     data = read_manifest_bytes(source)
     manifest = parse_manifest(data, source.url(MANIFEST_NAME))
-    _check_local(source, manifest)
+    signature = _check_local(source, manifest)
     target = FileTree.at(url, storage_options)
-    fs = _filesystem(target)
-    _check_target(target, manifest)
-    _upload(source, target, fs, manifest, workers or default_workers(remote=True), progress, on_uploaded)
-    fs.invalidate_cache()
-    report = check_files(target, manifest.files, VerifyReport(release=target.root, version=manifest.version),
-                         workers=workers or default_workers(remote=True), progress=progress)
-    if not report.ok:
-        lines = "\n  ".join(report.problems())
-        raise PublishError(f"{target.root} does not match the manifest after upload; manifest.json was not "
-                           f"written, so the release stays invisible:\n  {lines}")
-    fs.pipe_file(target.path(MANIFEST_NAME), data)
+    lock = contextlib.nullcontext() if target.remote else output_lock(Path(target.base), "published")
+    with lock:
+        fs = _filesystem(target)
+        if not target.remote:
+            remove_stale_staging(Path(target.path(MANIFEST_NAME)))
+        _check_target(target, manifest)
+        _upload(source, target, fs, manifest, workers or default_workers(remote=True), progress, on_uploaded)
+        fs.invalidate_cache()
+        report = check_files(target, manifest.files, VerifyReport(release=target.root, version=manifest.version),
+                             workers=workers or default_workers(remote=True), progress=progress)
+        if not report.ok:
+            lines = "\n  ".join(report.problems())
+            raise PublishError(f"{target.root} does not match the manifest after upload; manifest.json was not "
+                               f"written, so the release stays invisible:\n  {lines}")
+        if signature is not None:
+            _put_small(target, fs, SIGNATURE_NAME, signature)
+        _put_small(target, fs, MANIFEST_NAME, data)
     return report
+
+
+def _put_small(target: FileTree, fs: Any, relpath: str, data: bytes) -> None:
+    """Write a small file at the target in one step: a rename locally, one PUT on an object store."""
+    if target.remote:
+        fs.pipe_file(target.path(relpath), data)
+        if bytes(fs.cat_file(target.path(relpath))) != data:
+            raise PublishError(f"{target.url(relpath)} does not read back as written; publish again")
+    else:
+        write_atomic(Path(target.path(relpath)), data)
 
 
 def _filesystem(tree: FileTree) -> Any:
@@ -76,8 +102,14 @@ def _filesystem(tree: FileTree) -> Any:
     return LocalFileSystem(auto_mkdir=True)
 
 
-def _check_local(source: FileTree, manifest: ReleaseManifest) -> None:
-    sizes = {p: s for p, s in source.sizes().items() if p != MANIFEST_NAME}
+def _check_local(source: FileTree, manifest: ReleaseManifest) -> bytes | None:
+    """Check the local release's file set and sizes; return its signature's bytes, if signed.
+
+    Raises:
+        ReleasePathError: a symbolic link or special file in the release (never followed).
+        ReleaseVerifyError: files missing, extra or of the wrong size.
+    """
+    sizes = {p: s for p, s in source.sizes().items() if p not in (MANIFEST_NAME, SIGNATURE_NAME)}
     wrong = sorted(set(sizes) ^ set(manifest.files))
     wrong += sorted(p for p in set(sizes) & set(manifest.files) if sizes[p] != manifest.files[p].size)
     if wrong:
@@ -85,6 +117,9 @@ def _check_local(source: FileTree, manifest: ReleaseManifest) -> None:
             f"{source.root} does not match its manifest ({', '.join(wrong[:5])}"
             f"{' ...' if len(wrong) > 5 else ''}); run uwlpd release verify on it"
         )
+    if not os.path.lexists(source.path(SIGNATURE_NAME)):
+        return None
+    return source.read_bytes(SIGNATURE_NAME)
 
 
 def _check_target(target: FileTree, manifest: ReleaseManifest) -> None:
@@ -93,7 +128,7 @@ def _check_target(target: FileTree, manifest: ReleaseManifest) -> None:
     if target.exists(MANIFEST_NAME):
         raise ReleaseExistsError(f"{target.root} already holds a published release ({MANIFEST_NAME}); "
                                  "releases are immutable, publish to a new prefix")
-    foreign = sorted(set(target.sizes()) - set(manifest.files))
+    foreign = sorted(set(target.sizes()) - set(manifest.files) - {SIGNATURE_NAME})
     if foreign:
         raise ReleaseExistsError(
             f"{target.root} holds files that are not part of this release ({', '.join(foreign[:5])}"
@@ -110,7 +145,7 @@ def _upload(
     with tqdm(total=total, desc="upload", unit="B", unit_scale=True, disable=bar_off) as bar, \
             ThreadPoolExecutor(max_workers=workers) as pool:
         pending: dict[Future[None], str] = {
-            pool.submit(fs.put_file, source.path(p), target.path(p)): p for p in sorted(manifest.files)
+            pool.submit(_put_file, fs, source, target, p): p for p in sorted(manifest.files)
         }
         while pending:
             done, _ = wait(pending, return_when=FIRST_COMPLETED)
@@ -130,3 +165,8 @@ def _upload(
                         ) from exc
                     raise
                 bar.update(manifest.files[path].size)
+
+
+def _put_file(fs: Any, source: FileTree, target: FileTree, relpath: str) -> None:
+    """Upload one file; the local file is checked to be a regular file reached without links."""
+    fs.put_file(check_regular_file(source.base, relpath), target.path(relpath))

@@ -9,6 +9,7 @@ from typing import Any
 from uwlpd.errors import IncompleteReleaseError, ReleaseNotFoundError
 from uwlpd.release.hashing import FileTree, storage_errors
 from uwlpd.release.manifest import MANIFEST_NAME, ReleaseManifest, parse_manifest
+from uwlpd.release.paths import check_regular_file, check_relpath, inside
 
 ReleaseLocation = str | os.PathLike[str] | FileTree
 
@@ -31,6 +32,8 @@ def read_manifest_bytes(tree: FileTree) -> bytes:
     Raises:
         IncompleteReleaseError: the release has no manifest (unfinished or half published).
     """
+    if not tree.remote and os.path.islink(tree.path(MANIFEST_NAME)):
+        check_regular_file(tree.base, MANIFEST_NAME)
     if not tree.exists(MANIFEST_NAME):
         raise IncompleteReleaseError(
             f"{tree.root} is incomplete: it has no {MANIFEST_NAME} (a release that was never finished "
@@ -51,12 +54,17 @@ def read_manifest(release: ReleaseLocation, storage_options: dict[str, Any] | No
 
 
 def store_url(release: ReleaseLocation, manifest: ReleaseManifest | None = None) -> str:
-    """Path or URL of the dataset store inside a release (``<release>/dataset.zarr``)."""
+    """Path or URL of the dataset store inside a release (``<release>/dataset.zarr``).
+
+    Raises:
+        ReleasePathError: the store is not a relative path inside the release, or (locally) it
+            resolves outside the release through a symbolic link.
+    """
     tree = release_tree(release)
     manifest = manifest or read_manifest(tree)
     if tree.remote:
-        return tree.url(manifest.store)
-    return os.path.join(tree.base, manifest.store)
+        return tree.url(check_relpath(manifest.store))
+    return inside(tree.base, manifest.store)
 
 
 def enclosing_release(dataset_url: str) -> str | None:
