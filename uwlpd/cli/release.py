@@ -1,4 +1,4 @@
-"""Release commands: ``uwlpd release build|verify|diff|publish``."""
+"""Release commands: ``uwlpd release build|verify|diff|publish|keygen|sign``."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ from uwlpd.cli.common import UserError, handle_errors
 from uwlpd.release.build import build_release
 from uwlpd.release.diff import diff_releases
 from uwlpd.release.publish import publish_release
+from uwlpd.release.signing import generate_keypair, sign_release
 from uwlpd.release.splits import splits_from_args
 from uwlpd.release.verify import verify_release
 
@@ -42,20 +43,48 @@ def build(dataset: str, version: str, output: str, parent: str | None, splits: t
 
 @release.command("verify")
 @click.argument("release_dir", metavar="RELEASE")
+@click.option("--public-key", default=None, metavar="PUB",
+              help="Also check the release's signature with this ed25519 public key (uwlpd release keygen).")
+@click.option("--no-digests", is_flag=True, help="Check file hashes only; do not recompute trial digests.")
 @click.option("--workers", type=click.IntRange(min=1), default=None, help="Threads for hashing.")
 @click.option("-s", "--storage-option", "options", multiple=True, metavar="KEY=VALUE",
               help="fsspec option for a remote RELEASE (e.g. endpoint_url=http://...).")
 @handle_errors
-def verify(release_dir: str, workers: int | None, options: tuple[str, ...]) -> None:
-    """Check every file of RELEASE against its manifest; exit 1 naming what differs."""
-    report = verify_release(release_dir, workers=workers, storage_options=_options(options))
-    if report.incomplete:
+def verify(release_dir: str, public_key: str | None, no_digests: bool, workers: int | None,
+           options: tuple[str, ...]) -> None:
+    """Check RELEASE against its manifest (signature, files, trial digests); exit 1 naming what differs."""
+    report = verify_release(release_dir, workers=workers, storage_options=_options(options),
+                            digests=not no_digests, public_key=public_key)
+    if report.incomplete or report.signature_error:
         raise UserError(report.problems()[0])
     for line in report.problems():
         click.echo(line, err=True)
     if not report.ok:
         raise UserError(f"{release_dir} does not match its manifest: {len(report.problems())} problem(s)")
-    click.echo(f"{release_dir}: release {report.version} ok, {report.checked} files verified")
+    digests = (f"{report.digests_checked} trial and calibration digests recomputed" if report.digests_skipped is None
+               else f"digests not recomputed: {report.digests_skipped}")
+    signed = f", signature valid (key {report.signature_key})" if report.signature_key else ""
+    click.echo(f"{release_dir}: release {report.version} ok, {report.checked} files verified, {digests}{signed}")
+
+
+@release.command("keygen")
+@click.argument("output", metavar="OUT")
+@handle_errors
+def keygen(output: str) -> None:
+    """Make an ed25519 key pair: the private key OUT (mode 0600) and the public key OUT.pub."""
+    private, public, key = generate_keypair(output)
+    click.echo(f"key {key}: private key {private} (keep it secret), public key {public} (share it)")
+
+
+@release.command("sign")
+@click.argument("release_dir", metavar="RELEASE")
+@click.option("--key", "key", required=True, metavar="KEY", help="The ed25519 private key (PEM).")
+@click.option("--workers", type=click.IntRange(min=1), default=None, help="Threads for hashing.")
+@handle_errors
+def sign(release_dir: str, key: str, workers: int | None) -> None:
+    """Verify the local RELEASE, then sign its manifest (RELEASE/manifest.json.sig)."""
+    path, key_name = sign_release(release_dir, key, workers=workers)
+    click.echo(f"signed {release_dir} with key {key_name}: {path}")
 
 
 @release.command("diff")

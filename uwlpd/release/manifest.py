@@ -147,7 +147,8 @@ def parse_manifest(data: bytes, where: str) -> ReleaseManifest:
     try:
         manifest = ReleaseManifest.model_validate(raw)
     except ValidationError as exc:
-        problems = "; ".join(f"{'.'.join(map(str, e['loc'])) or '(top)'}: {e['msg']}" for e in exc.errors()[:10])
+        problems = "; ".join(f"{'.'.join(map(str, e['loc'])) or '(top)'}: {e['msg'].removeprefix('Value error, ')}"
+                             for e in exc.errors()[:10])
         raise ManifestError(f"{where} is not a valid release manifest: {problems}") from None
     if store_files(manifest.store, manifest.store_format) & set(manifest.files) == set():
         raise ManifestError(f"{where} is not a valid release manifest: store: {manifest.store!r} is not among "

@@ -53,7 +53,7 @@ def check_relpath(relpath: str) -> str:
 def file_kind(mode: int) -> str | None:
     """Why an entry of this ``st_mode`` is refused in a release, or ``None`` for a regular file."""
     if stat.S_ISLNK(mode):
-        return "symbolic link (never followed)"
+        return "symbolic link, never followed"
     if not stat.S_ISREG(mode):
         return "not a regular file"
     return None
@@ -68,7 +68,7 @@ def walk_local(base: str) -> Iterator[tuple[str, int | str]]:
             full = os.path.join(directory, name)
             if os.path.islink(full):
                 dirs.remove(name)
-                yield _rel(full, base), "symbolic link (never followed)"
+                yield _rel(full, base), "symbolic link, never followed"
         for name in files:
             full = os.path.join(directory, name)
             info = os.lstat(full)
@@ -96,7 +96,7 @@ def check_regular_file(base: str, relpath: str) -> str:
         path = os.path.join(path, part)
         mode = os.lstat(path).st_mode
         last = index == len(parts) - 1
-        why = file_kind(mode) if last else ("symbolic link (never followed)" if stat.S_ISLNK(mode) else None)
+        why = file_kind(mode) if last else ("symbolic link, never followed" if stat.S_ISLNK(mode) else None)
         if why is not None:
             raise ReleasePathError(f"{path}: {why}; a release holds regular files only")
     return path

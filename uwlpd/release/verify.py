@@ -100,7 +100,7 @@ def check_files(
     sizes, unsafe = tree.listing()
     present = {p: s for p, s in sizes.items() if p not in ignore}
     report.unsafe.update(unsafe)
-    report.missing = sorted(set(expected) - set(present))
+    report.missing = sorted(set(expected) - set(present) - set(unsafe))
     report.extra = sorted(set(present) - set(expected))
     to_hash: list[str] = []
     for path in sorted(set(expected) & set(present)):
