@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
@@ -71,3 +72,36 @@ def test_copied_release_verifies(tmp_path: Path, release: Path) -> None:
     copy = tmp_path / "copy"
     shutil.copytree(release, copy)
     assert verify_release(copy, progress=False).ok
+
+
+def test_digests_are_recomputed(release: Path) -> None:
+    report = verify_release(release, progress=False)
+    assert report.digests_checked == 4 and report.digests_skipped is None and report.records == {}
+
+
+def test_manifest_digest_that_does_not_match_the_data(release: Path) -> None:
+    data = json.loads((release / MANIFEST_NAME).read_text())
+    data["trials"]["r1"]["arrays"]["labels/liquid"] = "0" * 64
+    data["trials"]["r1"]["digest"] = "1" * 64
+    (release / MANIFEST_NAME).write_text(json.dumps(data))
+    report = verify_release(release, progress=False)
+    assert report.changed == {} and report.checked > 20  # every file still matches its hash
+    assert report.records == {"trial r1": "differs from the manifest: arrays labels/liquid"}
+    assert report.problems() == ["digest: trial r1 (differs from the manifest: arrays labels/liquid)"]
+    assert verify_release(release, progress=False, digests=False).ok
+
+
+def test_trial_missing_from_the_manifest_digests(release: Path) -> None:
+    data = json.loads((release / MANIFEST_NAME).read_text())
+    del data["trials"]["r2"]
+    data["trials"]["r9"] = data["trials"]["r0"]
+    (release / MANIFEST_NAME).write_text(json.dumps(data))
+    report = verify_release(release, progress=False)
+    assert report.records == {"trial r2": "in the store, not in the manifest",
+                              "trial r9": "in the manifest, not in the store"}
+
+
+def test_digests_are_skipped_when_files_differ(release: Path) -> None:
+    (release / "trials.csv").write_text("x")
+    report = verify_release(release, progress=False)
+    assert report.digests_skipped == "the files do not match the manifest" and report.digests_checked == 0

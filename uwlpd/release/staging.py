@@ -68,7 +68,8 @@ def write_atomic(path: Path, data: bytes) -> None:
 
 @contextlib.contextmanager
 def output_lock(path: Path, what: str = "written") -> Iterator[None]:
-    """Hold the exclusive lock of output ``path`` for the block.
+    """Hold the exclusive lock of output ``path`` for the block; ``what`` the holder does to it
+    (``"built"``, ``"published"``), for the message another process gets.
 
     Raises:
         ReleaseBusyError: another live process holds it (the message names its pid, host and start).
@@ -79,7 +80,7 @@ def output_lock(path: Path, what: str = "written") -> Iterator[None]:
     try:
         os.ftruncate(fd, 0)
         stamp = dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
-        os.write(fd, f"pid {os.getpid()} on {socket.gethostname()} since {stamp}".encode())
+        os.write(fd, f"{what} by pid {os.getpid()} on {socket.gethostname()} since {stamp}".encode())
         yield
     finally:
         with contextlib.suppress(FileNotFoundError):
@@ -95,7 +96,7 @@ def _acquire(lock: Path, path: Path, what: str) -> int:
         except BlockingIOError:
             holder = _read_holder(fd)
             os.close(fd)
-            raise ReleaseBusyError(f"{path} is being {what} by {holder} (lock {lock}); wait for it to end") from None
+            raise ReleaseBusyError(f"{path} is being {holder} (lock {lock}); wait for it to end") from None
         try:
             same = os.fstat(fd).st_ino == os.stat(lock).st_ino
         except FileNotFoundError:
@@ -110,4 +111,4 @@ def _read_holder(fd: int) -> str:
         text = os.pread(fd, 200, 0).decode(errors="replace").strip()
     except OSError:
         text = ""
-    return text or "another process"
+    return text or "written by another process"
