@@ -1,8 +1,8 @@
 """Staging of local release writes: one writer per output, hidden staging, leftovers removed.
 
 ``release build`` and a ``release publish`` to a local directory take an exclusive lock on
-their output (``.<name>.lock`` beside it, ``fcntl.flock``, so a killed holder releases it at
-once), remove the staging an earlier, interrupted run left beside or inside the output, and
+their output (``.<name>.lock`` beside it, ``flock``, or ``msvcrt.locking`` on Windows, so a
+killed holder releases it at once), remove the staging an earlier, interrupted run left beside or inside the output, and
 write under hidden ``*.partial-<hex>`` names that are renamed into place. The lock file is
 removed when the run ends, so a finished run leaves nothing but its output.
 """
@@ -11,10 +11,10 @@ from __future__ import annotations
 
 import contextlib
 import datetime as dt
-import fcntl
 import os
 import shutil
 import socket
+import sys
 import uuid
 from collections.abc import Iterator
 from pathlib import Path
@@ -83,7 +83,7 @@ def output_lock(path: Path, what: str = "written") -> Iterator[None]:
         os.write(fd, f"{what} by pid {os.getpid()} on {socket.gethostname()} since {stamp}".encode())
         yield
     finally:
-        with contextlib.suppress(FileNotFoundError):
+        with contextlib.suppress(OSError):  # Windows cannot remove an open file: it is left, unlocked
             os.unlink(lock)
         os.close(fd)
 
@@ -92,8 +92,8 @@ def _acquire(lock: Path, path: Path, what: str) -> int:
     while True:
         fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
         try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
+            _lock_fd(fd)
+        except OSError:
             holder = _read_holder(fd)
             os.close(fd)
             raise ReleaseBusyError(f"{path} is being {holder} (lock {lock}); wait for it to end") from None
@@ -106,9 +106,22 @@ def _acquire(lock: Path, path: Path, what: str) -> int:
         os.close(fd)  # the previous holder removed this file as we opened it: take the new one
 
 
+def _lock_fd(fd: int) -> None:
+    """Take an exclusive, non-blocking lock on ``fd``; raise ``OSError`` if another process holds it."""
+    if sys.platform == "win32":
+        import msvcrt
+
+        msvcrt.locking(fd, msvcrt.LK_NBLCK, 1)
+    else:
+        import fcntl
+
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+
+
 def _read_holder(fd: int) -> str:
     try:
-        text = os.pread(fd, 200, 0).decode(errors="replace").strip()
+        os.lseek(fd, 0, os.SEEK_SET)
+        text = os.read(fd, 200).decode(errors="replace").strip()
     except OSError:
         text = ""
     return text or "written by another process"
