@@ -57,6 +57,23 @@ def floor_once(recording: Path, out: Path) -> float:
     return time.perf_counter() - start
 
 
+def mcap_read_once(recording: Path) -> tuple[float, float]:
+    """Seconds to walk every message of the MCAP: as uwlpd reads it (front to back, chunk CRCs
+    checked), and with mcap's seeking reader and no CRCs (how uwlpd read it before)."""
+    from mcap.reader import make_reader
+
+    from uwlpd.recordings.mcap import iter_messages
+
+    start = time.perf_counter()
+    with open(recording, "rb") as fh:
+        checked = sum(len(m.data) for _s, _c, m in iter_messages(fh, str(recording)))
+    middle = time.perf_counter()
+    with open(recording, "rb") as fh:
+        unchecked = sum(len(m.data) for _s, _c, m in make_reader(fh).iter_messages(log_time_order=False))
+    assert checked == unchecked
+    return middle - start, time.perf_counter() - middle
+
+
 def pipeline_once(recording: Path, calib: Path, out: Path) -> tuple[float, dict[str, float]]:
     from uwlpd.calib.calibrate import load_calibration
 
@@ -106,8 +123,9 @@ def main() -> None:
     recording = next(trials[0].glob("*.mcap"))
     work = Path(tempfile.mkdtemp(prefix="bench-ingest-out-"))
     try:
-        floors, pipes, stages = [], [], []
+        floors, pipes, stages, reads = [], [], [], []
         for k in range(args.repeat):  # interleaved so drift on a shared machine hits both alike
+            reads.append(mcap_read_once(recording))
             floors.append(floor_once(recording, work / f"floor{k}.zarr"))
             seconds, timing = pipeline_once(recording, calib, work / f"pipe{k}.zarr")
             pipes.append(seconds)
@@ -115,9 +133,13 @@ def main() -> None:
         floor, pipe = min(floors), min(pipes)
         duration = args.frames / FPS
         print(f"\ntrial: {args.frames} frames ({duration:.0f} s at 30 Hz), color 640x480, thermal 640x512")
-        print(f"floor (read MCAP + write arrays):  {floor:6.2f} s   runs: {', '.join(f'{x:.2f}' for x in floors)}")
-        print(f"full pipeline:                     {pipe:6.2f} s   runs: {', '.join(f'{x:.2f}' for x in pipes)}")
-        print(f"ratio pipeline / floor:            {pipe / floor:6.2f}x   (target <= 1.5x)")
+        runs = {name: ", ".join(f"{x:.2f}" for x in values) for name, values in (("floor", floors), ("pipe", pipes))}
+        print(f"floor (read MCAP, CRCs checked, + write arrays): {floor:6.2f} s   runs: {runs['floor']}")
+        print(f"full pipeline:                                   {pipe:6.2f} s   runs: {runs['pipe']}")
+        print(f"ratio pipeline / floor:                          {pipe / floor:6.2f}x   (target <= 1.5x)")
+        checked, unchecked = min(r[0] for r in reads), min(r[1] for r in reads)
+        print(f"MCAP messages, CRCs checked:                     {checked:6.2f} s   without CRCs (seeking reader): "
+              f"{unchecked:.2f} s (+{checked - unchecked:.2f} s; the floor and the pipeline both check them)")
         best = stages[int(np.argmin(pipes))]
         print("\nstage times of the best pipeline run (s):")
         for name, value in best.items():

@@ -210,6 +210,12 @@ class StreamShapeError(RecordingError):
     """Frame sizes change within a stream."""
 
 
+class ImageTooLargeError(UnsupportedEncodingError):
+    """A compressed image declares more pixels in its header than the decoded-size limit
+    (``max_image_pixels``); it is refused before it is decoded. The message names the file,
+    topic, size and the option that raises the limit."""
+
+
 class MissingStreamError(RecordingError, LookupError):
     """A recording lacks a stream that is asked for (``Recording.depth``, ``Recording.require``).
 

@@ -125,7 +125,8 @@ def test_an_unsupported_compressed_depth_is_named_not_just_missing(tmp_path: Pat
 
 
 def test_a_supported_format_whose_bytes_do_not_decode(tmp_path: Path) -> None:
-    path = write_mcap(tmp_path / "x.mcap", [compressed("/cam/compressed", T0_NS, "qoi", b"qoif but no image")])
+    header = b"qoif" + (2).to_bytes(4, "big") + (2).to_bytes(4, "big") + b"\x03\x00"  # 2x2 RGB, sRGB
+    path = write_mcap(tmp_path / "x.mcap", [compressed("/cam/compressed", T0_NS, "qoi", header + bytes(3))])
     with pytest.raises(UnsupportedEncodingError, match=re.escape(
         "topic /cam/compressed: cannot decode compressed image of format 'qoi' (qoi)"
     )):

@@ -38,6 +38,7 @@ from uwlpd.meta.calibration import (
     ModelResiduals,
 )
 from uwlpd.meta.geometry import Lens
+from uwlpd.recordings.compressed import DEFAULT_MAX_IMAGE_PIXELS
 
 DISAGREEMENT_FACTOR = 3.0
 """Views disagree when fits of single views put the board this many times further apart than a
@@ -75,6 +76,10 @@ class CalibrationParams(BaseModel):
     )
     min_depth_span_m: float = Field(
         0.08, gt=0, description="Smallest spread (max - min) of the views' board depths to fit the parallax, m."
+    )
+    max_image_pixels: int = Field(
+        DEFAULT_MAX_IMAGE_PIXELS, ge=1, description="Decoded-size limit of a recording's compressed images, px "
+        "(checked in their headers before decoding; see open_recording)."
     )
 
 
@@ -328,7 +333,8 @@ def calibrate_path(path: str, params: CalibrationParams | None = None, *,
         lenses: lenses given by the user, by camera.
     """
     params = params or CalibrationParams()
-    return calibrate(board_frames(path, params.every, topics), params, calibration_id=calibration_id_for(path),
+    frames = board_frames(path, params.every, topics, params.max_image_pixels)
+    return calibrate(frames, params, calibration_id=calibration_id_for(path),
                      source=os.path.basename(os.path.normpath(path)), lenses=lenses, progress=progress)
 
 

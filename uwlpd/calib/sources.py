@@ -17,6 +17,7 @@ import numpy as np
 
 from uwlpd.errors import CalibrationError
 from uwlpd.meta.trial import CameraModel
+from uwlpd.recordings.compressed import DEFAULT_MAX_IMAGE_PIXELS
 from uwlpd.recordings.folder import is_folder_capture
 from uwlpd.recordings.open import open_recording
 from uwlpd.recordings.sync import frame_period_ns, nearest
@@ -153,8 +154,8 @@ def _read_depth(path: str, shape: tuple[int, ...]) -> np.ndarray:
     return np.asarray(depth)
 
 
-def frames_from_recording(path: str, every: int = 1,
-                          topics: Mapping[str, str | None] | None = None) -> Iterator[BoardFrame]:
+def frames_from_recording(path: str, every: int = 1, topics: Mapping[str, str | None] | None = None,
+                          max_image_pixels: int = DEFAULT_MAX_IMAGE_PIXELS) -> Iterator[BoardFrame]:
     """Color frames of a board recording with the nearest thermal and depth frames (within half a
     period; depth ``None`` where none is that near or the recording has no depth stream).
 
@@ -163,7 +164,7 @@ def frames_from_recording(path: str, every: int = 1,
     """
     topics = topics or {}
     rec = open_recording(path, color_topic=topics.get("color"), depth_topic=topics.get("depth"),
-                         thermal_topic=topics.get("thermal"))
+                         thermal_topic=topics.get("thermal"), max_image_pixels=max_image_pixels)
     color, thermal = rec.require("color", "thermal")  # depth is optional
     depth = rec.streams.get("depth")
     if depth is not None and depth.frames.shape[1:3] != color.frames.shape[1:3]:
@@ -185,8 +186,8 @@ def frames_from_recording(path: str, every: int = 1,
                              cameras["color"], cameras["thermal"])
 
 
-def board_frames(path: str, every: int = 1,
-                 topics: Mapping[str, str | None] | None = None) -> Iterator[BoardFrame]:
+def board_frames(path: str, every: int = 1, topics: Mapping[str, str | None] | None = None,
+                 max_image_pixels: int = DEFAULT_MAX_IMAGE_PIXELS) -> Iterator[BoardFrame]:
     """Frames of a recording or of a folder of pairs, whichever ``path`` is.
 
     Raises:
@@ -197,7 +198,7 @@ def board_frames(path: str, every: int = 1,
         return frames_from_folder(path)
     if os.path.isdir(path) and not is_recording_dir(path):
         raise CalibrationError(describe_folder(path))
-    return frames_from_recording(path, every, topics)
+    return frames_from_recording(path, every, topics, max_image_pixels)
 
 
 def is_recording_dir(path: str) -> bool:

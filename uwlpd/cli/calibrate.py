@@ -9,6 +9,7 @@ import click
 from tqdm import tqdm
 
 from uwlpd.cli.common import UserError, handle_errors
+from uwlpd.recordings.compressed import DEFAULT_MAX_IMAGE_PIXELS
 
 
 @click.command("calibrate")
@@ -39,12 +40,14 @@ from uwlpd.cli.common import UserError, handle_errors
               help="Overlay PNG (thermal edges over color); default <stem>.overlay.png.")
 @click.option("--sheet", type=click.Path(dir_okay=False), default=None,
               help="Detection sheet PNG (every view, corners, misses, residuals); default <stem>.detections.png.")
+@click.option("--max-image-pixels", type=click.IntRange(min=1), default=DEFAULT_MAX_IMAGE_PIXELS, show_default=True,
+              help="Decoded-size limit of a recording's compressed images, px (refused before decoding).")
 @handle_errors
 def calibrate(source: str, output: str, board: str, max_rmse: float, min_frames: int, every: int, mapping: str,
               estimate_lens: str | None, thermal_camera: str | None, color_camera: str | None,
               ignore_camera_info: bool, no_parallax: bool,
               color_topic: str | None, thermal_topic: str | None, depth_topic: str | None, overlay: str | None,
-              sheet: str | None) -> None:
+              sheet: str | None, max_image_pixels: int) -> None:
     """Fit the thermal-to-color map from a board recording or a folder of image pairs."""
     from uwlpd.calib.calibrate import CalibrationParams, calibrate_path, save_calibration
     from uwlpd.calib.lens import read_camera_yaml
@@ -60,7 +63,7 @@ def calibrate(source: str, output: str, board: str, max_rmse: float, min_frames:
     estimate = {"thermal": ("thermal",), "color": ("color",), "both": ("color", "thermal")}.get(estimate_lens or "", ())
     params = CalibrationParams(board=spec, max_rmse_px=max_rmse, min_frames=min_frames, every=every,
                                mapping=mapping, estimate_lenses=estimate, camera_info=not ignore_camera_info,
-                               parallax=not no_parallax)
+                               parallax=not no_parallax, max_image_pixels=max_image_pixels)
     lenses = {camera: read_camera_yaml(path) for camera, path in (("thermal", thermal_camera), ("color", color_camera))
               if path is not None}
     topics = {"color": color_topic, "thermal": thermal_topic, "depth": depth_topic}

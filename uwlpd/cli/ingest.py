@@ -7,6 +7,7 @@ from tqdm import tqdm
 
 from uwlpd.cli.common import UserError, handle_errors
 from uwlpd.errors import IngestError
+from uwlpd.recordings.compressed import DEFAULT_MAX_IMAGE_PIXELS
 
 
 @click.command("ingest")
@@ -28,10 +29,14 @@ from uwlpd.errors import IngestError
               help="How thermal counts map to temperature, for every recording (overrides trial.yaml's "
                    "thermal_radiometry; default centikelvin): centikelvin, decikelvin, optris-ros, relative "
                    "or linear:SCALE_K_PER_COUNT,OFFSET_K.")
+@click.option("--max-image-pixels", type=click.IntRange(min=1), default=DEFAULT_MAX_IMAGE_PIXELS, show_default=True,
+              help="Decoded-size limit of compressed images, px: a larger one (by its header) is refused before it "
+                   "is decoded. Raise it for trusted recordings of bigger cameras.")
 @handle_errors
 def ingest(recordings: tuple[str, ...], calibration: str, output: str, fmt: str | None, workers: int,
            scheduler: str | None, keep_going: bool, resume: bool, overwrite: bool, color_topic: str | None,
-           depth_topic: str | None, thermal_topic: str | None, radiometry: str | None) -> None:
+           depth_topic: str | None, thermal_topic: str | None, radiometry: str | None,
+           max_image_pixels: int) -> None:
     """Convert RECORDINGS (MCAP, ROS 1 bags, folder captures) into a labelled dataset."""
     from uwlpd.ingest.batch import IngestOptions
     from uwlpd.ingest.batch import ingest as run
@@ -40,7 +45,8 @@ def ingest(recordings: tuple[str, ...], calibration: str, output: str, fmt: str 
     options = IngestOptions(format=fmt, workers=workers, scheduler=scheduler, keep_going=keep_going,
                             resume=resume, overwrite=overwrite,
                             topics={"color": color_topic, "depth": depth_topic, "thermal": thermal_topic},
-                            thermal_radiometry=None if radiometry is None else parse_radiometry(radiometry))
+                            thermal_radiometry=None if radiometry is None else parse_radiometry(radiometry),
+                            max_image_pixels=max_image_pixels)
     with tqdm(total=len(recordings), desc="ingest", unit="trial", disable=None) as bar:
         try:
             report = run(recordings, calibration, output, options, progress=lambda _o: bar.update())

@@ -7,24 +7,24 @@ writer, is rebuilt once at the end so concurrent writers cannot leave it stale.
 
 from __future__ import annotations
 
-import multiprocessing
 import os
 import shutil
 import tempfile
 import time
 import traceback
 from collections.abc import Callable, Iterable, Iterator
-from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 
 from uwlpd.calib.calibrate import load_calibration
 from uwlpd.errors import IngestError, UwlpdError
 from uwlpd.groundtruth import GroundTruthParams
 from uwlpd.ingest.trial import convert_recording
+from uwlpd.ingest.workers import WorkerDied, run_in_processes
 from uwlpd.meta.calibration import Calibration, CalibrationMeta
 from uwlpd.meta.dataset import DatasetInfo
 from uwlpd.meta.radiometry import ThermalRadiometry
 from uwlpd.recordings.base import read_sidecar
+from uwlpd.recordings.compressed import DEFAULT_MAX_IMAGE_PIXELS
 from uwlpd.store import layout
 from uwlpd.store.backend import detect_format
 from uwlpd.store.dataset import open_dataset
@@ -82,19 +82,20 @@ class IngestOptions:
     topics: dict[str, str | None] = field(default_factory=dict)
     thermal_radiometry: ThermalRadiometry | None = None
     """Overrides every recording's trial.yaml ``thermal_radiometry`` (``None``: theirs, else centikelvin)."""
+    max_image_pixels: int = DEFAULT_MAX_IMAGE_PIXELS
+    """Decoded-size limit of compressed images, px (``--max-image-pixels``; see ``open_recording``)."""
 
 
-def ingest_one(path: str, dataset_url: str, calibration: CalibrationMeta, params: GroundTruthParams,
-               overwrite: bool, topics: dict[str, str | None],
-               radiometry: ThermalRadiometry | None = None) -> TrialOutcome:
+def ingest_one(path: str, dataset_url: str, calibration: CalibrationMeta, options: IngestOptions) -> TrialOutcome:
     """Convert one recording and write its trial (runs in a worker)."""
     start = time.perf_counter()
     try:
         with DatasetWriter.open(dataset_url) as writer:
-            converted = convert_recording(path, calibration, params, vocabulary=writer.info.vocabulary,
-                                          topics=topics, radiometry=radiometry)
+            converted = convert_recording(path, calibration, options.params, vocabulary=writer.info.vocabulary,
+                                          topics=options.topics, radiometry=options.thermal_radiometry,
+                                          max_image_pixels=options.max_image_pixels)
             write_start = time.perf_counter()
-            writer.add_trial(converted.meta, converted.arrays, overwrite=overwrite)
+            writer.add_trial(converted.meta, converted.arrays, overwrite=options.overwrite)
         timings = {**converted.timings_s, "write": time.perf_counter() - write_start}
         return TrialOutcome(path, converted.meta.trial_id, "written", frames=len(converted.arrays["time_ns"]),
                             seconds=time.perf_counter() - start, timings_s=timings)
@@ -182,22 +183,18 @@ def _plan(paths: list[str], url: str, options: IngestOptions) -> tuple[list[str]
 
 
 def _run(paths: list[str], url: str, meta: CalibrationMeta, options: IngestOptions) -> Iterator[TrialOutcome]:
-    args = (url, meta, options.params, options.overwrite, options.topics, options.thermal_radiometry)
+    args = (url, meta, options)
     if options.scheduler:
         yield from _run_dask(paths, args, options.scheduler)
     elif options.workers <= 1 or len(paths) <= 1:
         for path in paths:
             yield ingest_one(path, *args)
     else:
-        context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=options.workers, mp_context=context) as pool:
-            futures: list[Future[TrialOutcome]] = [pool.submit(ingest_one, p, *args) for p in paths]
-            try:
-                for future in as_completed(futures):
-                    yield future.result()
-            finally:
-                for future in futures:
-                    future.cancel()
+        for path, result in run_in_processes(ingest_one, paths, args, options.workers):
+            if isinstance(result, WorkerDied):  # killed (kill -9, out of memory): this trial only
+                yield TrialOutcome(path, _sidecar_id(path), "failed", result.describe())
+            else:
+                yield result
 
 
 def _run_dask(paths: list[str], args: tuple[object, ...], address: str) -> Iterator[TrialOutcome]:
@@ -235,7 +232,8 @@ def _ingest_via_zarr(paths: list[str], calibration_path: str, url: str, options:
         todo = [p for p in paths if _sidecar_id(p) not in done]
         stage_options = IngestOptions(format="zarr", workers=options.workers, scheduler=options.scheduler,
                                       keep_going=options.keep_going, params=options.params, info=info,
-                                      topics=options.topics, thermal_radiometry=options.thermal_radiometry)
+                                      topics=options.topics, thermal_radiometry=options.thermal_radiometry,
+                                      max_image_pixels=options.max_image_pixels)
         failure: IngestError | None = None
         try:
             report = ingest(todo, calibration_path, stage_url, stage_options, progress)

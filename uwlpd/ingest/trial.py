@@ -19,6 +19,7 @@ from uwlpd.meta.calibration import Calibration, CalibrationMeta
 from uwlpd.meta.radiometry import CENTIKELVIN, ThermalRadiometry, parse_radiometry
 from uwlpd.meta.trial import CameraModel, InputDigest, Provenance, RobotTrialMeta, parse_trial_meta
 from uwlpd.recordings import Recording, open_recording
+from uwlpd.recordings.compressed import DEFAULT_MAX_IMAGE_PIXELS
 from uwlpd.recordings.sync import Frames, reindexed, synchronise
 
 GROUND_TRUTH_STEPS = ("register", "normalize", "threshold", "parallax", "table", "depth_filter")
@@ -80,13 +81,14 @@ def trial_meta_of(recording: Recording, vocabulary: dict[str, list[str | int]] |
 def convert_recording(
     path: str, calibration: CalibrationMeta, params: GroundTruthParams | None = None, *,
     vocabulary: dict[str, list[str | int]] | None = None, topics: dict[str, str | None] | None = None,
-    radiometry: ThermalRadiometry | None = None,
+    radiometry: ThermalRadiometry | None = None, max_image_pixels: int = DEFAULT_MAX_IMAGE_PIXELS,
 ) -> ConvertedTrial:
     """Read, synchronise and label one robot recording.
 
     ``topics`` overrides the stream choice: ``{"color": "/cam/rgb", "depth": None, ...}``.
     ``radiometry`` overrides trial.yaml's ``thermal_radiometry`` (default centikelvin); the
-    profile used is recorded in the trial's metadata and provenance.
+    profile used is recorded in the trial's metadata and provenance. ``max_image_pixels`` is the
+    decoded-size limit of compressed images (``open_recording``).
 
     Raises:
         RecordingError (and subclasses), MetadataError, GroundTruthError (ThermalBitDepthError:
@@ -95,21 +97,23 @@ def convert_recording(
     params = params or GroundTruthParams()
     with ThreadPoolExecutor(1, thread_name_prefix="uwlpd-digest") as pool:
         digests = pool.submit(digest_inputs, path)  # hashed while the recording is decoded and labelled
-        return _convert(path, calibration, params, vocabulary, topics or {}, radiometry, digests)
+        return _convert(path, calibration, params, vocabulary, topics or {}, radiometry, digests, max_image_pixels)
 
 
 def _convert(path: str, calibration: CalibrationMeta, params: GroundTruthParams,
              vocabulary: dict[str, list[str | int]] | None, topics: dict[str, str | None],
-             radiometry: ThermalRadiometry | None, digests: Future[list[InputDigest]]) -> ConvertedTrial:
+             radiometry: ThermalRadiometry | None, digests: Future[list[InputDigest]],
+             max_image_pixels: int) -> ConvertedTrial:
     timings: dict[str, float] = {}
     start = time.perf_counter()
     recording = open_recording(path, color_topic=topics.get("color"), depth_topic=topics.get("depth"),
-                               thermal_topic=topics.get("thermal"))
+                               thermal_topic=topics.get("thermal"), max_image_pixels=max_image_pixels)
     recording.require("color", "depth", "thermal")
     meta = trial_meta_of(recording, vocabulary)
     profile = radiometry or meta.thermal_radiometry or CENTIKELVIN
     meta = meta.model_copy(update={"thermal_radiometry": profile})
     timings["decode"] = time.perf_counter() - start
+    check_camera_sizes(recording, meta)
     _check_sizes(recording, calibration)
     check_bit_depth(recording, meta.trial_id, profile)
     sync = synchronise(recording)
@@ -142,6 +146,32 @@ def _check_sizes(recording: Recording, calibration: CalibrationMeta) -> None:
             f"calibration {calibration.calibration_id!r} (color {_size(calibration.color_size)}, "
             f"thermal {_size(calibration.thermal_size)})"
         )
+
+
+def check_camera_sizes(recording: Recording, meta: RobotTrialMeta) -> None:
+    """Refuse camera models whose size is not that of the images they describe.
+
+    ``color_camera`` must be the size of the color (and depth) frames, ``thermal_camera`` that of
+    the thermal frames; each comes from trial.yaml or, where trial.yaml has none, the recording's
+    CameraInfo.
+
+    Raises:
+        MetadataError: naming the recording, where the model came from, the field and both sizes.
+    """
+    for role, model in (("color", meta.color_camera), ("thermal", meta.thermal_camera)):
+        if model is None or role not in recording.streams:
+            continue
+        frames = recording.streams[role].frames
+        height, width = int(frames.shape[1]), int(frames.shape[2])
+        wrong = [f for f, want in (("width", width), ("height", height)) if getattr(model, f) != want]
+        if wrong:
+            given = (f"trial.yaml {role}_camera" if f"{role}_camera" in (recording.sidecar or {})
+                     else f"the {role} CameraInfo (used as {role}_camera)")
+            fields = " and ".join(f"{role}_camera.{f}" for f in wrong)
+            raise MetadataError(
+                f"{recording.path}: {given} is {model.width}x{model.height} but the {role} images are "
+                f"{width}x{height} (width x height); {fields} must match the images"
+            )
 
 
 def check_bit_depth(recording: Recording, trial_id: str, radiometry: ThermalRadiometry) -> None:

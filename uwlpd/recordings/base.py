@@ -8,9 +8,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import yaml
 
 from uwlpd.errors import MetadataError, MissingStreamError, RecordingError, StreamShapeError
+from uwlpd.meta.safe_yaml import MAX_YAML_BYTES, load_yaml
 from uwlpd.meta.trial import CameraModel
 
 ROLES = ("color", "depth", "thermal")
@@ -159,7 +159,11 @@ def read_sidecar(recording_path: str) -> dict[str, Any] | None:
     """The TrialMeta sidecar of a recording as a mapping, or ``None`` if there is none.
 
     Looked for as ``trial.yaml`` inside a folder capture, and as ``<stem>.yaml`` or
-    ``trial.yaml`` beside a recording file.
+    ``trial.yaml`` beside a recording file. Read with the limits of :mod:`uwlpd.meta.safe_yaml`
+    (size, nesting, string and number lengths, duplicate keys, no aliases).
+
+    Raises:
+        MetadataError: naming the file (and line and field where there is one).
     """
     if os.path.isdir(recording_path):
         candidates = [os.path.join(recording_path, SIDECAR)]
@@ -171,10 +175,11 @@ def read_sidecar(recording_path: str) -> dict[str, Any] | None:
         if not os.path.isfile(candidate):
             continue
         try:
-            with open(candidate, encoding="utf-8") as fh:
-                data = yaml.safe_load(fh)
-        except yaml.YAMLError as exc:
-            raise MetadataError(f"{candidate}: not valid YAML ({exc})") from None
+            with open(candidate, "rb") as fh:
+                raw = fh.read(MAX_YAML_BYTES + 1)
+        except OSError as exc:
+            raise MetadataError(f"{candidate}: cannot be read ({exc.strerror or exc})") from None
+        data = load_yaml(raw, candidate)
         if not isinstance(data, dict):
             raise MetadataError(f"{candidate}: expected a mapping of TrialMeta fields")
         return data

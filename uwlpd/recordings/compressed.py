@@ -17,7 +17,8 @@ from typing import Any
 import cv2
 import numpy as np
 
-from uwlpd.errors import UnsupportedEncodingError
+from uwlpd.errors import ImageTooLargeError, UnsupportedEncodingError
+from uwlpd.recordings.image_size import declared_size
 
 OPENCV_CODECS = ("png", "jpeg", "tiff", "webp", "bmp")
 IMAGECODECS_CODECS = ("qoi", "avif", "jpegxl", "jpeg2000")
@@ -40,6 +41,11 @@ _MAGIC = (
 _DECODERS = {"qoi": "qoi_decode", "avif": "avif_decode", "jpegxl": "jpegxl_decode", "jpeg2000": "jpeg2k_decode"}
 DEPTH_HEADER_BYTES = 12
 """compressed_depth_image_transport's ConfigHeader before the png: int32 format, 2 float32."""
+
+DEFAULT_MAX_IMAGE_PIXELS = 4096 * 4096
+"""Largest decoded image, px (16.8 MP): twice a 4K UHD frame (3840x2160), eight times 1080p and 55
+times the 640x480 cameras of the rigs; one such frame decodes to at most 128 MiB (16-bit RGBA).
+``open_recording(max_image_pixels=...)`` and ``--max-image-pixels`` raise it."""
 
 
 def is_compressed_depth(fmt: str) -> bool:
@@ -73,14 +79,17 @@ def unsupported_format(fmt: str) -> str:
     return f"compressed format {fmt!r} is not supported; supported codecs: {', '.join(COMPRESSED_CODECS)}"
 
 
-def compressed_image(data: Any, fmt: str, where: str) -> np.ndarray:
+def compressed_image(data: Any, fmt: str, where: str, max_pixels: int = DEFAULT_MAX_IMAGE_PIXELS) -> np.ndarray:
     """Decode a CompressedImage payload to an RGB(A) or single-channel image of its bit depth.
 
     ``32FC1; compressedDepth`` comes out as float32 metres (de-quantised), every other
-    ``compressedDepth`` as the stored 16-bit values.
+    ``compressedDepth`` as the stored 16-bit values. The size in the image's header is checked
+    against ``max_pixels`` before anything is decoded.
 
     Raises:
-        UnsupportedEncodingError: no supported codec, or the bytes do not decode.
+        ImageTooLargeError: the header declares more than ``max_pixels`` pixels.
+        UnsupportedEncodingError: no supported codec, a header without a size, or the bytes do
+            not decode.
     """
     buffer = np.frombuffer(data, dtype=np.uint8)
     quantization: tuple[float, float] | None = None
@@ -93,13 +102,42 @@ def compressed_image(data: Any, fmt: str, where: str) -> np.ndarray:
     codec = codec_of(fmt, data)
     if codec is None:
         raise UnsupportedEncodingError(f"{where}: {unsupported_format(fmt)}")
+    check_declared_size(buffer, codec, fmt, where, max_pixels)
     image = _decode(buffer, codec, fmt, where)
+    if image.shape[0] * image.shape[1] > max_pixels:  # a decoder that reads past the first header
+        raise ImageTooLargeError(_too_large(where, codec, image.shape[1], image.shape[0], max_pixels))
     if quantization is not None:  # 32FC1 compressedDepth stores q = A / depth_m + B
         q = image.astype(np.float32)
         depth_a, depth_b = quantization
         with np.errstate(divide="ignore", invalid="ignore"):
             return np.where(q > 0, np.float32(depth_a) / (q - np.float32(depth_b)), np.float32(0.0)).astype(np.float32)
     return image
+
+
+def check_declared_size(buffer: np.ndarray, codec: str, fmt: str, where: str, max_pixels: int) -> None:
+    """Refuse an image whose header declares more than ``max_pixels`` pixels, before decoding it.
+
+    Raises:
+        ImageTooLargeError: too many pixels. UnsupportedEncodingError: no size in the header.
+    """
+    size = declared_size(buffer.tobytes() if buffer.size <= 1 << 16 else buffer[: 1 << 16].tobytes(), codec)
+    if size is None and buffer.size > 1 << 16:  # a header behind large metadata (JPEG APPn, TIFF IFD)
+        size = declared_size(buffer.tobytes(), codec)
+    if size is None:
+        raise UnsupportedEncodingError(
+            f"{where}: compressed image of format {fmt!r} ({codec}) has no readable size in its header"
+        )
+    width, height = size
+    if width * height > max_pixels:
+        raise ImageTooLargeError(_too_large(where, codec, width, height, max_pixels))
+
+
+def _too_large(where: str, codec: str, width: int, height: int, max_pixels: int) -> str:
+    return (
+        f"{where}: a {codec} image of {width}x{height} ({width * height:,} pixels) is larger than the "
+        f"decoded-size limit of {max_pixels:,} pixels; it is not decoded (a damaged or hostile file?). If the "
+        "recording is trusted, raise the limit with --max-image-pixels (open_recording(max_image_pixels=...))"
+    )
 
 
 def _decode(buffer: np.ndarray, codec: str, fmt: str, where: str) -> np.ndarray:

@@ -21,7 +21,7 @@ from uwlpd.recordings.cdr import (
     parse_ros2_image,
 )
 from uwlpd.recordings.choose import StreamCandidate, choose_streams
-from uwlpd.recordings.compressed import codec_of, compressed_image, unsupported_format
+from uwlpd.recordings.compressed import DEFAULT_MAX_IMAGE_PIXELS, codec_of, compressed_image, unsupported_format
 from uwlpd.recordings.images import convert, raw_image, role_of_encoding, role_of_format, unsupported_encoding
 from uwlpd.recordings.info import cameras_by_namespace
 from uwlpd.recordings.msgtypes import CDR, COMPRESSED, IMAGE, ROS1, short_type, unsupported_message
@@ -48,10 +48,12 @@ class ImageTopics:
 
     Args:
         where: the recording's path, for messages.
+        max_image_pixels: the decoded-size limit of compressed images, px.
     """
 
-    def __init__(self, where: str) -> None:
+    def __init__(self, where: str, max_image_pixels: int = DEFAULT_MAX_IMAGE_PIXELS) -> None:
         self.where = where
+        self.max_image_pixels = max_image_pixels
         self._topics: dict[str, _Topic] = {}
 
     def add(self, topic: str, msgtype: str, message_encoding: str, data: Any) -> None:
@@ -77,7 +79,8 @@ class ImageTopics:
         for role in ROLES:
             if role in chosen:
                 entry = self._topics[chosen[role]]
-                streams[role] = decode_stream(role, chosen[role], entry.msgtype, entry.messages, self.where)
+                streams[role] = decode_stream(role, chosen[role], entry.msgtype, entry.messages, self.where,
+                                              self.max_image_pixels)
         return Recording(self.where, fmt, streams, cameras_by_namespace(chosen, models), sidecar, unused)
 
 
@@ -96,14 +99,18 @@ def _candidate(topic: str, entry: _Topic) -> StreamCandidate:
                            None if role else unsupported_encoding(first.encoding))
 
 
-def decode_stream(role: str, topic: str, msgtype: str, messages: Sequence[ImageHeader], where: str) -> ImageStream:
-    """Decode every message of one topic into frames of the dataset's dtype for ``role``."""
+def decode_stream(role: str, topic: str, msgtype: str, messages: Sequence[ImageHeader], where: str,
+                  max_image_pixels: int = DEFAULT_MAX_IMAGE_PIXELS) -> ImageStream:
+    """Decode every message of one topic into frames of the dataset's dtype for ``role``.
+
+    Compressed images declaring more than ``max_image_pixels`` are refused before decoding.
+    """
     at = f"{where} topic {topic}"
     frames = []
     source = ""  # the decoded dtype of the first frame: 8-bit thermal has no temperature
     for msg in messages:
         if msgtype == COMPRESSED:
-            image = compressed_image(msg.data, msg.encoding, at)
+            image = compressed_image(msg.data, msg.encoding, at, max_image_pixels)
         else:
             image = raw_image(msg.data, msg.height, msg.width, msg.encoding, msg.step, msg.bigendian, at)
         source = source or str(image.dtype)

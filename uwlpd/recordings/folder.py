@@ -12,10 +12,15 @@ import os
 from collections import defaultdict
 from collections.abc import Mapping
 
-import cv2
 import numpy as np
 
-from uwlpd.errors import CorruptRecordingError, NoImageStreamsError, RecordingError
+from uwlpd.errors import (
+    CorruptRecordingError,
+    ImageTooLargeError,
+    NoImageStreamsError,
+    RecordingError,
+    UnsupportedEncodingError,
+)
 from uwlpd.recordings.base import (
     ROLES,
     ImageStream,
@@ -25,6 +30,7 @@ from uwlpd.recordings.base import (
     sort_by_stamp,
     stack_frames,
 )
+from uwlpd.recordings.compressed import DEFAULT_MAX_IMAGE_PIXELS, compressed_image
 from uwlpd.recordings.images import convert
 
 TIMESTAMPS = "timestamps.csv"
@@ -36,7 +42,8 @@ def is_folder_capture(path: str) -> bool:
     return os.path.isdir(path) and os.path.isfile(os.path.join(path, TIMESTAMPS))
 
 
-def read_folder(path: str, overrides: Mapping[str, str | None]) -> Recording:
+def read_folder(path: str, overrides: Mapping[str, str | None],
+                max_image_pixels: int = DEFAULT_MAX_IMAGE_PIXELS) -> Recording:
     """Read the streams of a folder capture that exist (any of color, depth, thermal).
 
     A role reads the stream of its own name, or the one ``overrides`` names
@@ -46,6 +53,7 @@ def read_folder(path: str, overrides: Mapping[str, str | None]) -> Recording:
         NoImageStreamsError: ``timestamps.csv`` lists no frames.
         RecordingError: an override names no stream, or no stream has a role.
         CorruptRecordingError: a bad table, a missing image, a path leaving the folder.
+        ImageTooLargeError: an image file whose header declares more than ``max_image_pixels``.
     """
     rows = _rows(path)
     if not rows:
@@ -67,7 +75,8 @@ def read_folder(path: str, overrides: Mapping[str, str | None]) -> Recording:
         UnusedTopic(name, f"{TIMESTAMPS} stream", f"not a role name; read it as one with --color-topic {name}, ...")
         for name in sorted(rows) if name not in chosen.values()
     )
-    streams = {role: _read_stream(path, role, chosen[role], rows[chosen[role]]) for role in ROLES if role in chosen}
+    streams = {role: _read_stream(path, role, chosen[role], rows[chosen[role]], max_image_pixels)
+               for role in ROLES if role in chosen}
     return Recording(path, "folder", streams, {}, read_sidecar(path), unused)
 
 
@@ -91,20 +100,32 @@ def _rows(path: str) -> dict[str, list[tuple[int, str]]]:
     return out
 
 
-def _read_stream(root: str, role: str, name: str, entries: list[tuple[int, str]]) -> ImageStream:
+def _read_stream(root: str, role: str, name: str, entries: list[tuple[int, str]],
+                 max_image_pixels: int) -> ImageStream:
     frames = []
     source = ""  # the decoded dtype of the first frame: 8-bit thermal has no temperature
     for _stamp, rel in entries:
         full = os.path.normpath(os.path.join(root, rel))
         if not full.startswith(os.path.normpath(root) + os.sep):
             raise CorruptRecordingError(f"{root}/{TIMESTAMPS}: path {rel!r} leaves the capture folder")
-        image = cv2.imread(full, cv2.IMREAD_UNCHANGED)
-        if image is None:
-            raise CorruptRecordingError(f"{full}: missing or not a readable image")
-        if image.ndim == 3:
-            image = cv2.cvtColor(image, cv2.COLOR_BGRA2RGB if image.shape[2] == 4 else cv2.COLOR_BGR2RGB)
+        image = _read_image(full, max_image_pixels)
         source = source or str(image.dtype)
         frames.append(convert(role, np.asarray(image), "rgb8"))
     stamps, ordered = sort_by_stamp([s for s, _ in entries], frames)
     ext = os.path.splitext(entries[0][1])[1].lstrip(".")
     return ImageStream(role, name, ext, stamps, stack_frames(ordered, f"{root} stream {name}"), source or None)
+
+
+def _read_image(path: str, max_image_pixels: int) -> np.ndarray:
+    """An image file decoded like ``cv2.imread(IMREAD_UNCHANGED)``, RGB(A), its header size checked first."""
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read()
+    except OSError:
+        raise CorruptRecordingError(f"{path}: missing or not a readable image") from None
+    try:
+        return compressed_image(data, "", path, max_image_pixels)
+    except ImageTooLargeError:
+        raise
+    except UnsupportedEncodingError:
+        raise CorruptRecordingError(f"{path}: missing or not a readable image") from None

@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from functools import cache
 from typing import Any
 
+from uwlpd.errors import CorruptRecordingError, UwlpdError
 from uwlpd.meta.trial import CameraModel
 from uwlpd.recordings.base import camera_from_k
 from uwlpd.recordings.msgtypes import CAMERA_INFO
@@ -33,6 +34,17 @@ def model_of_info(msg: Any) -> CameraModel | None:
     k = getattr(msg, "K", None)
     d = getattr(msg, "D", None)
     return camera_from_k(msg.width, msg.height, list(msg.k if k is None else k), list(msg.d if d is None else d))
+
+
+def checked_model(where: str, decode: Callable[..., Any], *args: Any) -> CameraModel | None:
+    """:func:`model_of_info` of ``decode(*args)``; a message that does not decode or holds impossible
+    values (a focal length <= 0) is a :class:`CorruptRecordingError` naming ``where``."""
+    try:
+        return model_of_info(decode(*args))
+    except UwlpdError:
+        raise
+    except Exception as exc:  # the message (and in an MCAP its schema text) come from the file
+        raise CorruptRecordingError(f"{where}: CameraInfo does not decode ({type(exc).__name__}: {exc})") from None
 
 
 def namespace(topic: str) -> str:

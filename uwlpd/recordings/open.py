@@ -7,11 +7,13 @@ from collections.abc import Callable, Mapping
 
 from uwlpd.errors import RecordingError, RecordingNotFoundError
 from uwlpd.recordings.base import Recording
+from uwlpd.recordings.compressed import DEFAULT_MAX_IMAGE_PIXELS
 from uwlpd.recordings.folder import is_folder_capture, read_folder
 from uwlpd.recordings.mcap import read_mcap
 from uwlpd.recordings.rosbag1 import read_rosbag1
 
-Reader = Callable[[str, Mapping[str, str | None]], Recording]
+Reader = Callable[[str, Mapping[str, str | None], int], Recording]
+"""``reader(path, overrides, max_image_pixels)``."""
 
 READERS: dict[str, Reader] = {".mcap": read_mcap, ".bag": read_rosbag1, "dir": read_folder}
 """Reader by file suffix; ``"dir"`` for folder captures."""
@@ -51,13 +53,18 @@ def reader_for(path: str) -> Reader:
 
 def open_recording(
     path: str | os.PathLike[str], *, color_topic: str | None = None, depth_topic: str | None = None,
-    thermal_topic: str | None = None,
+    thermal_topic: str | None = None, max_image_pixels: int = DEFAULT_MAX_IMAGE_PIXELS,
 ) -> Recording:
     """Read a raw recording (MCAP, ROS 1 bag or folder capture) into a :class:`Recording`.
 
     Streams are found by message type and encoding; the ``*_topic`` arguments override
     the choice (for a folder capture, they name the stream in ``timestamps.csv``).
+    ``max_image_pixels`` is the decoded-size limit of compressed images and image files: one
+    whose header declares more pixels is an :class:`~uwlpd.errors.ImageTooLargeError`, raised
+    before it is decoded (default :data:`~uwlpd.recordings.compressed.DEFAULT_MAX_IMAGE_PIXELS`).
     """
+    if max_image_pixels < 1:
+        raise RecordingError(f"max_image_pixels must be a positive number of pixels, not {max_image_pixels}")
     resolved = find_recording_file(os.fspath(path))
     overrides = {"color": color_topic, "depth": depth_topic, "thermal": thermal_topic}
-    return reader_for(resolved)(resolved, overrides)
+    return reader_for(resolved)(resolved, overrides, max_image_pixels)
