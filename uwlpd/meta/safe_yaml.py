@@ -113,7 +113,7 @@ def load_yaml(data: bytes, where: str) -> Any:
         MetadataError: not UTF-8, not valid YAML, or past a limit; naming ``where``.
     """
     if len(data) > MAX_YAML_BYTES:
-        raise MetadataError(f"{where}: {len(data):,} bytes; a metadata file is at most {MAX_YAML_BYTES:,} bytes")
+        raise MetadataError(f"{where}: larger than {MAX_YAML_BYTES:,} bytes, the limit for a metadata file")
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:

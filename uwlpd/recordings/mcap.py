@@ -82,10 +82,13 @@ def iter_messages(fh: IO[bytes], where: str) -> Iterator[tuple[Any, Any, Any]]:
 
 
 def _records(fh: IO[bytes], where: str) -> Iterator[Any]:
-    """The top-level records, to the footer and closing magic; chunks are not opened."""
+    """The top-level records, to the footer and closing magic; chunks are not opened.
+
+    The data section's CRC is computed (over every byte read) only when the file stores one.
+    """
     from mcap.stream_reader import StreamReader
 
-    records = StreamReader(fh, emit_chunks=True, validate_crcs=True).records
+    records = StreamReader(fh, emit_chunks=True, validate_crcs=_has_data_crc(fh)).records
     while True:
         try:
             record = next(records)
@@ -94,6 +97,30 @@ def _records(fh: IO[bytes], where: str) -> Iterator[Any]:
         except Exception as exc:  # any failure of the parser on these bytes: a damaged file
             raise _corrupt(where, exc) from None
         yield record
+
+
+_FOOTER_BYTES = 1 + 8 + 8 + 8 + 4 + 8  # opcode, length, summary start, summary offset start, summary crc; magic
+_DATA_END_BYTES = 1 + 8 + 4  # opcode, length, data section crc
+_DATA_END = 0x0F
+
+
+def _has_data_crc(fh: IO[bytes]) -> bool:
+    """Whether the DataEnd record (found from the footer) holds a data-section CRC; ``True`` when
+    it cannot be found, so a damaged file is read the careful way. Leaves ``fh`` at the start."""
+    import struct
+
+    try:
+        size = fh.seek(0, 2)
+        fh.seek(size - _FOOTER_BYTES)
+        summary_start = struct.unpack("<Q", fh.read(_FOOTER_BYTES)[9:17])[0]
+        end = summary_start or size - _FOOTER_BYTES
+        fh.seek(end - _DATA_END_BYTES)
+        opcode, length, crc = struct.unpack("<BQI", fh.read(_DATA_END_BYTES))
+        return not (opcode == _DATA_END and length == 4 and crc == 0)
+    except (OSError, ValueError, struct.error):
+        return True
+    finally:
+        fh.seek(0)
 
 
 def _chunk_records(chunk: Any, number: int, where: str) -> list[Any]:
