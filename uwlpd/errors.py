@@ -96,6 +96,22 @@ class UnsupportedBackendError(UwlpdError, ValueError):
     """No storage backend for the requested format or URL."""
 
 
+class DatasetLockedError(UwlpdError, BlockingIOError):
+    """Another process is writing the dataset (it holds the dataset's lock).
+
+    Attributes:
+        holder: what the lock file says about its holder (``pid``, ``host``, ``since``), where it
+            could be read.
+    """
+
+    def __init__(self, message: str, holder: dict[str, Any] | None = None) -> None:
+        super().__init__(message)
+        self.holder = holder or {}
+
+    def __str__(self) -> str:
+        return str(self.args[0]) if self.args else ""
+
+
 # --- catalog and queries ----------------------------------------------------------------
 
 

@@ -9,7 +9,8 @@ from uwlpd.meta.version import FORMAT_VERSION, check_format_version, is_newer_mi
 
 
 def test_current_version() -> None:
-    assert FORMAT_VERSION == "1.2"
+    assert FORMAT_VERSION == "1.3"
+    assert check_format_version("1.3", "ds") == (1, 3)
     assert check_format_version("1.2", "ds") == (1, 2)
     assert check_format_version("1.1", "ds") == (1, 1)
     assert check_format_version("1.0", "ds") == (1, 0)  # datasets written before 1.1 still open

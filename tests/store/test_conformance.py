@@ -13,6 +13,7 @@ import zarr
 
 import uwlpd
 from uwlpd.errors import (
+    CorruptDataError,
     DatasetExistsError,
     DatasetNotFoundError,
     FormatVersionError,
@@ -322,7 +323,8 @@ class BackendConformance:
     def test_missing_array_named(self, filled: Path) -> None:
         self.delete_array(filled, "r1", "labels/valid")
         with uwlpd.open_dataset(filled) as ds:
-            with pytest.raises(LayoutError, match=r"trial 'r1': required array 'labels/valid' is missing"):
+            with pytest.raises(CorruptDataError, match=r"trial 'r1': array\(s\) 'labels/valid' were committed but are "
+                               "missing"):
                 ds.trials["r1"]
             assert len(ds.trials["r2"]) == 5
 

@@ -72,7 +72,21 @@ def assert_same_tree(a: dict[str, Any], b: dict[str, Any]) -> None:
             assert a[key][1] == b[key][1], key
             np.testing.assert_array_equal(a[key][2], b[key][2], err_msg=key)
         else:
-            assert a[key] == b[key], key
+            assert _without_record(a[key]) == _without_record(b[key]), key
+            assert _record_core(a[key]) == _record_core(b[key]), key
+
+
+def _without_record(attrs: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in attrs.items() if k != "uwlpd_commit"}
+
+
+def _record_core(attrs: dict[str, Any]) -> Any:
+    """What a commit record says independent of the backend: the metadata crc and each array."""
+    record = attrs.get("uwlpd_commit")
+    if record is None:
+        return None
+    arrays = {n: {k: e[k] for k in ("shape", "dtype", "codec")} for n, e in record["arrays"].items()}
+    return record["attrs_crc32c"], arrays
 
 
 def test_zarr_hdf5_zarr_identical(source: Path, tmp_path: Path) -> None:
@@ -88,7 +102,7 @@ def test_zarr_hdf5_zarr_identical(source: Path, tmp_path: Path) -> None:
 
 def test_plain_zarr_reads_a_dataset(source: Path) -> None:
     root = zarr.open_group(source, mode="r")
-    assert root.attrs["uwlpd_format"] == "1.2"
+    assert root.attrs["uwlpd_format"] == "1.3"
     assert root.attrs["dataset"]["name"] == "test"
     trial = root["trials/r0"]
     assert trial.attrs["variables"]["arm"] in ("left", "right") and trial.attrs["complete"] is True
@@ -103,7 +117,7 @@ def test_plain_h5py_reads_a_dataset(source: Path, tmp_path: Path) -> None:
     h5 = tmp_path / "b.h5"
     convert_dataset(source, h5)
     with h5py.File(h5, "r") as f:
-        assert f.attrs["uwlpd_format"] == "1.2"
+        assert f.attrs["uwlpd_format"] == "1.3"
         assert json.loads(f.attrs["dataset"])["name"] == "test"
         trial = f["trials/r0"]
         assert json.loads(trial.attrs["variables"])["fill"] in (0, 30, 60, 90)

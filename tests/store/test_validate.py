@@ -39,10 +39,16 @@ def test_problems_are_listed_and_named(good: Path) -> None:
     report = validate_dataset(str(good))
     assert not report.ok
     text = "\n".join(report.problems)
-    assert "trial 'r0': required array 'labels/valid' is missing" in text
+    trials = good / "trials"
+    assert f"{trials}/r0/labels/valid/zarr.json: missing; trials/r0 was committed with it" in text
+    assert f"{trials}/r0/labels/valid/c/0/0/0: missing; trials/r0 was committed with it" in text
+    assert "trial 'r0': array(s) 'labels/valid' were committed but are missing" in text
+    assert f"{trials}/r1/zarr.json: the metadata of trial 'r1' differs from what was committed" in text
+    assert f"{trials}/r1/depth/zarr.json: 1463 bytes, but trials/r1 was committed with 1464 bytes" in text
     assert "trial 'r1': calibration_id 'missing-cal' is not in the dataset" in text
     assert "trial 'r1': array 'depth' attribute units is 'm', expected 'mm'" in text
-    assert len(report.problems) == 3
+    assert "catalog/zarr.json: the catalog row of trial 'r1' differs from the trial's metadata in calibration_id" in text
+    assert not any("'s0'" in p for p in report.problems)
 
 
 def test_bad_metadata_is_a_problem(good: Path) -> None:

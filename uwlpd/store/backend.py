@@ -108,6 +108,23 @@ class Backend(abc.ABC):
     def delete_group(self, path: str) -> None:
         """Delete the group at ``path`` and everything in it (no error if absent)."""
 
+    def commit_record(self, path: str) -> JSONDict | None:
+        """The commit record of the group at ``path`` (:mod:`uwlpd.store.commit`); ``None``: none
+        (a group written before format 1.3, or no such group)."""
+        return None
+
+    def check_group(self, path: str, deep: bool = False) -> list[str]:
+        """Problems of the stored bytes of a committed group against its record, naming files."""
+        return []
+
+    def stray_children(self, group: str) -> list[str]:
+        """Names under ``group`` that hold data but no readable group metadata (not hidden)."""
+        return []
+
+    def metadata_location(self, path: str) -> str:
+        """Where the group at ``path`` keeps its metadata, for messages."""
+        return f"{self.url}:/{path}"
+
     def commit(self) -> None:  # noqa: B027 - optional hook
         """Make every committed group durable (HDF5 renames its file into place here)."""
 

@@ -12,9 +12,12 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
+import crc32c
 import numpy as np
 
+from uwlpd.errors import CorruptDataError
 from uwlpd.meta.trial import RobotTrialMeta, SimTrialMeta
+from uwlpd.store.layout import CATALOG_CRC_ATTR, CATALOG_ROWS_ATTR
 
 Scalar = str | int | float | bool | None
 Row = dict[str, Scalar]
@@ -38,6 +41,31 @@ def flatten_meta(meta: RobotTrialMeta | SimTrialMeta | Mapping[str, Any]) -> Row
         elif _is_scalar(value):
             row[key] = value
     return row
+
+
+def catalog_attrs(rows: list[Row] | list[dict[str, Any]]) -> dict[str, Any]:
+    """The catalog group's attributes: ``rows`` and their crc32c (format 1.3)."""
+    from uwlpd.store.commit import canonical_json
+
+    return {CATALOG_ROWS_ATTR: rows, CATALOG_CRC_ATTR: int(crc32c.crc32c(canonical_json(rows)))}
+
+
+def catalog_rows(attrs: Mapping[str, Any], where: str) -> list[dict[str, Any]] | None:
+    """The rows of the catalog attributes; ``None`` when there are none (missing or malformed).
+
+    Raises:
+        CorruptDataError: the rows do not match their crc32c.
+    """
+    from uwlpd.store.commit import canonical_json
+
+    rows = attrs.get(CATALOG_ROWS_ATTR)
+    if not isinstance(rows, list) or not all(isinstance(r, dict) for r in rows):
+        return None
+    stored = attrs.get(CATALOG_CRC_ATTR)
+    if stored is not None and stored != int(crc32c.crc32c(canonical_json(rows))):
+        raise CorruptDataError(f"{where}: the catalog's rows do not match their crc32c (damaged or edited); "
+                               "it is rebuilt from the trials' metadata by the next writer")
+    return list(rows)
 
 
 def _is_scalar(value: object) -> bool:

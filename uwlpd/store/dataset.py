@@ -13,6 +13,7 @@ import numpy as np
 
 from uwlpd.errors import (
     CalibrationNotFoundError,
+    CorruptDataError,
     LayoutError,
     MetadataError,
     NoTemperatureError,
@@ -27,8 +28,9 @@ from uwlpd.meta.trial import RobotTrialMeta, SimTrialMeta, parse_trial_meta
 from uwlpd.meta.version import is_newer_minor
 from uwlpd.store import layout
 from uwlpd.store.backend import ArrayHandle, Backend
-from uwlpd.store.catalog import Catalog, flatten_meta
+from uwlpd.store.catalog import Catalog, catalog_rows, flatten_meta
 from uwlpd.store.checks import array_problems
+from uwlpd.store.lock import DatasetLock, acquire_lock
 from uwlpd.store.opening import format_version, open_backend, read_info
 from uwlpd.store.writer import DatasetWriter
 
@@ -192,6 +194,17 @@ def _stored_calibration(meta: CalibrationMeta, arrays: dict[str, ArrayHandle]) -
     return Calibration(meta, np.asarray(arrays["points_color"][...]), np.asarray(arrays["points_thermal"][...]))
 
 
+def _check_committed_arrays(backend: Backend, path: str, where: str, handles: Mapping[str, ArrayHandle]) -> None:
+    """Raise :class:`CorruptDataError` if an array the group was committed with is gone."""
+    listed = (backend.commit_record(path) or {}).get("arrays")
+    missing = sorted(set(listed) - set(handles)) if isinstance(listed, dict) else []
+    if missing:
+        raise CorruptDataError(
+            f"{where}: array(s) {', '.join(repr(m) for m in missing)} were committed but are missing "
+            f"({backend.metadata_location(path)}); restore the files or re-write it"
+        )
+
+
 class _TrialsView(Mapping[str, Trial]):
     def __init__(self, dataset: Dataset) -> None:
         self._ds = dataset
@@ -231,14 +244,14 @@ class Dataset:
         format_version: ``(major, minor)`` of the stored format.
     """
 
-    def __init__(self, backend: Backend, mode: str) -> None:
+    def __init__(self, backend: Backend, mode: str, lock: DatasetLock | None = None) -> None:
         self.backend = backend
         self.url = backend.url
         self.format = backend.name
         self.mode = mode
         self.info: DatasetInfo = read_info(backend)
         self.format_version = format_version(backend)
-        self._writer = DatasetWriter(backend, self.info) if mode != "r" else None
+        self._writer = DatasetWriter(backend, self.info, lock) if mode != "r" else None
 
     # -- context ----------------------------------------------------------------------
 
@@ -294,7 +307,7 @@ class Dataset:
         return self._raw_attrs(trial_id)
 
     def _parse_meta(self, trial_id: str, attrs: dict[str, Any]) -> AnyMeta:
-        data = {k: v for k, v in attrs.items() if k != layout.COMPLETE_ATTR}
+        data = layout.meta_attrs(attrs)
         if is_newer_minor(self.format_version):
             model = SimTrialMeta if data.get("domain") == "sim" else RobotTrialMeta
             data = drop_unknown(model, data)
@@ -307,7 +320,10 @@ class Dataset:
         """Open one trial (its metadata and array headers; no frames are read)."""
         attrs = self._trial_attrs(trial_id)
         meta = self._parse_meta(trial_id, attrs)
-        return Trial(trial_id, attrs, self.backend.arrays(layout.trial_path(trial_id)), meta)
+        path = layout.trial_path(trial_id)
+        handles = self.backend.arrays(path)
+        _check_committed_arrays(self.backend, path, f"trial {trial_id!r}", handles)
+        return Trial(trial_id, attrs, handles, meta)
 
     # -- calibrations -----------------------------------------------------------------
 
@@ -326,11 +342,13 @@ class Dataset:
         if calibration_id not in self.calibration_ids:
             raise CalibrationNotFoundError(f"no calibration {calibration_id!r} in {self.url}")
         path = layout.calibration_path(calibration_id)
-        attrs = {k: v for k, v in (self.backend.group_attrs(path) or {}).items() if k != layout.COMPLETE_ATTR}
+        attrs = layout.meta_attrs(self.backend.group_attrs(path) or {})
         if is_newer_minor(self.format_version):
             attrs = drop_unknown(CalibrationMeta, attrs)
         meta = validate_model(CalibrationMeta, attrs, f"CalibrationMeta of {calibration_id!r}")
-        return _stored_calibration(meta, self.backend.arrays(path))
+        handles = self.backend.arrays(path)
+        _check_committed_arrays(self.backend, path, f"calibration {calibration_id!r}", handles)
+        return _stored_calibration(meta, handles)
 
     # -- catalog and queries ------------------------------------------------------------
 
@@ -344,10 +362,14 @@ class Dataset:
         return Catalog(by_id[t] for t in self.trial_ids)
 
     def _stored_rows(self) -> list[dict[str, Any]] | None:
-        """The stored catalog rows if they list exactly the complete trials, else ``None``."""
-        attrs = self.backend.group_attrs(layout.CATALOG) or {}
-        rows = attrs.get(layout.CATALOG_ROWS_ATTR)
-        if not isinstance(rows, list) or not all(isinstance(r, dict) for r in rows):
+        """The stored catalog rows if they are intact and list exactly the complete trials, else
+        ``None`` (a damaged catalog is not used: the catalog is rebuilt from the trials)."""
+        try:
+            rows = catalog_rows(self.backend.group_attrs(layout.CATALOG) or {},
+                                self.backend.metadata_location(layout.CATALOG))
+        except CorruptDataError:
+            return None
+        if rows is None:
             return None
         return rows if sorted(str(r.get("trial_id")) for r in rows) == self.trial_ids else None
 
@@ -358,8 +380,8 @@ class Dataset:
     def rebuild_catalog(self) -> Catalog:
         """Build the catalog from every trial's attrs; stored back when writable."""
         rows = [flatten_meta(self.trial_meta(t)) for t in self.trial_ids]
-        if self.mode != "r":
-            self.backend.set_group_attrs(layout.CATALOG, {layout.CATALOG_ROWS_ATTR: rows})
+        if self._writer is not None:
+            self._writer.set_catalog(rows)
         catalog = Catalog(rows)
         self.__dict__["catalog"] = catalog
         return catalog
@@ -417,25 +439,43 @@ class Dataset:
         return f"<Dataset {self.url} {self.format} trials={len(self.trial_ids)}>"
 
 
-def open_dataset(url: str | os.PathLike[str], mode: str = "r", *, format: str | None = None) -> Dataset:
+def open_dataset(url: str | os.PathLike[str], mode: str = "r", *, format: str | None = None,
+                 wait_s: float = 0.0) -> Dataset:
     """Open a dataset (Zarr directory, fsspec URL or HDF5 file).
 
     Args:
         url: path or URL.
-        mode: ``"r"`` read-only (default) or ``"a"`` to add trials.
+        mode: ``"r"`` read-only (default) or ``"a"`` to add trials; ``"a"`` takes the dataset's
+            lock (:mod:`uwlpd.store.lock`) until the dataset is closed.
         format: ``"zarr"`` or ``"hdf5"``; detected from suffix and content when omitted.
+        wait_s: mode ``"a"``: how long to wait for another writer's lock, s.
 
     Raises:
-        DatasetNotFoundError, NotADatasetError, FormatVersionError, MetadataError.
+        DatasetNotFoundError, NotADatasetError, FormatVersionError, MetadataError,
+        DatasetLockedError (mode ``"a"``).
     """
     if mode not in ("r", "a"):
         raise ValueError(f"mode must be 'r' or 'a', not {mode!r}")
-    backend = open_backend(os.fspath(url), read_only=(mode == "r"), format=format)
+    url = os.fspath(url)
+    if mode == "r":
+        backend = open_backend(url, read_only=True, format=format)
+        try:
+            return Dataset(backend, mode)
+        except BaseException:
+            backend.close()
+            raise
+    lock = acquire_lock(url, wait_s=wait_s)
     try:
-        return Dataset(backend, mode)
+        backend = open_backend(url, read_only=False, format=format)
     except BaseException:
-        backend.abort() if mode != "r" else None
+        lock.release()
+        raise
+    try:
+        return Dataset(backend, mode, lock)
+    except BaseException:
+        backend.abort()
         backend.close()
+        lock.release()
         raise
 
 

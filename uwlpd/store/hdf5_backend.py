@@ -28,8 +28,9 @@ from uwlpd.errors import (
     NotADatasetError,
     ReadOnlyError,
 )
+from uwlpd.store import commit as records
 from uwlpd.store.backend import ArrayHandle, Backend, GroupWriter, JSONDict, local_path
-from uwlpd.store.layout import COMPLETE_ATTR, PARTIAL_PREFIX, ArraySpec, Codec
+from uwlpd.store.layout import COMMIT_ATTR, COMPLETE_ATTR, PARTIAL_PREFIX, ArraySpec, Codec
 
 JSON_ATTRS = "uwlpd_json_attrs"
 LIBVER = ("v108", "latest")
@@ -51,13 +52,20 @@ def encode_attrs(obj: h5py.HLObject, attrs: JSONDict) -> None:
 
 
 def decode_attrs(obj: h5py.HLObject) -> JSONDict:
-    """The attributes of ``obj`` as the JSON values they were written from."""
-    raw = dict(obj.attrs)
-    encoded = set(json.loads(raw.pop(JSON_ATTRS))) if JSON_ATTRS in raw else set()
+    """The attributes of ``obj`` as the JSON values they were written from.
+
+    Raises:
+        CorruptDataError: an attribute cannot be read or is not the JSON it should be.
+    """
+    try:
+        raw = dict(obj.attrs)
+    except (OSError, KeyError, ValueError, TypeError) as exc:
+        raise _bad_attr(obj, "", exc) from None
+    encoded = set(_json(obj, JSON_ATTRS, raw.pop(JSON_ATTRS))) if JSON_ATTRS in raw else set()
     out: JSONDict = {}
     for key, value in raw.items():
         if key in encoded:
-            out[key] = json.loads(value)
+            out[key] = _json(obj, key, value)
         elif isinstance(value, bytes):
             out[key] = value.decode()
         elif isinstance(value, np.generic):
@@ -65,6 +73,19 @@ def decode_attrs(obj: h5py.HLObject) -> JSONDict:
         else:
             out[key] = value
     return out
+
+
+def _json(obj: h5py.HLObject, key: str, value: Any) -> Any:
+    try:
+        return json.loads(value)
+    except (ValueError, TypeError) as exc:
+        raise _bad_attr(obj, key, exc) from None
+
+
+def _bad_attr(obj: h5py.HLObject, key: str, exc: Exception) -> CorruptDataError:
+    what = f"attribute {key!r} of {obj.name}" if key else f"the attributes of {obj.name}"
+    return CorruptDataError(f"{obj.file.filename}: {what} cannot be read ({type(exc).__name__}: {exc}); the file "
+                            "is damaged: restore it or re-write the group")
 
 
 def hdf5_filters(codec: Codec, dtype: np.dtype[Any]) -> dict[str, Any]:
@@ -120,6 +141,7 @@ class Hdf5GroupWriter(GroupWriter):
 
     def __init__(self, file: h5py.File, parent: str, name: str, overwrite: bool) -> None:
         self._file = file
+        self._codecs: dict[str, Codec] = {}
         self._final = f"{parent}/{name}"
         self._overwrite = overwrite
         self._path = f"{parent}/{PARTIAL_PREFIX}{name}-{uuid.uuid4().hex[:12]}"
@@ -134,10 +156,16 @@ class Hdf5GroupWriter(GroupWriter):
                 fillvalue=0, **hdf5_filters(spec.codec, spec.dtype),
             )
         encode_attrs(dataset, attrs)
+        self._codecs[spec.name] = spec.codec
         return dataset
 
     def commit(self, attrs: JSONDict) -> None:
-        encode_attrs(self._group, {**attrs, COMPLETE_ATTR: True})
+        entries = {}
+        for name, codec in self._codecs.items():
+            dataset = self._group[name]
+            entries[name] = records.array_entry(dataset.shape, dataset.dtype, codec, **_storage(dataset))
+        record = records.make_record(attrs, entries)
+        encode_attrs(self._group, {**attrs, COMPLETE_ATTR: True, COMMIT_ATTR: record})
         if self._final in self._file:
             del self._file[self._final]
         self._file.move(self._path, self._final)
@@ -208,9 +236,39 @@ class Hdf5Backend(Backend):
             return []
         return sorted(k for k, v in node.items() if isinstance(v, h5py.Group))
 
-    def group_attrs(self, path: str) -> JSONDict | None:
+    def metadata_location(self, path: str) -> str:
+        return f"{self.path}:/{path}"
+
+    def _raw_attrs(self, path: str) -> JSONDict | None:
         node = self._file.get(path)
         return decode_attrs(node) if isinstance(node, h5py.Group) else None
+
+    def group_attrs(self, path: str) -> JSONDict | None:
+        attrs = self._raw_attrs(path)
+        if attrs is not None:
+            attrs.pop(COMMIT_ATTR, None)
+        return attrs
+
+    def commit_record(self, path: str) -> JSONDict | None:
+        record = (self._raw_attrs(path) or {}).get(COMMIT_ATTR)
+        return record if isinstance(record, dict) else None
+
+    def check_group(self, path: str, deep: bool = False) -> list[str]:
+        record = self.commit_record(path)
+        node = self._file.get(path)
+        if record is None or not isinstance(node, h5py.Group):
+            return []
+        problems = []
+        for name, entry in sorted((record.get("arrays") or {}).items()):
+            dataset = node.get(name)
+            if not isinstance(dataset, h5py.Dataset):
+                continue  # reported against the record's array list
+            stored = _storage(dataset)
+            if any(entry.get(k) != v for k, v in stored.items() if k in entry):
+                problems.append(f"{self.path}:/{path}/{name}: {stored['chunks']} chunks of {stored['stored_bytes']} "
+                                f"bytes, but it was committed with {entry.get('chunks')} chunks of "
+                                f"{entry.get('stored_bytes')} bytes")
+        return problems
 
     def set_group_attrs(self, path: str, attrs: JSONDict) -> None:
         self._check_writable()
@@ -261,6 +319,12 @@ class Hdf5Backend(Backend):
             self.abort()
         if self._file.id.valid:
             self._file.close()
+
+
+def _storage(dataset: h5py.Dataset) -> dict[str, int]:
+    """How many chunks of a dataset are stored, and their bytes."""
+    chunks = dataset.id.get_num_chunks() if dataset.chunks is not None else 0
+    return {"chunks": int(chunks), "stored_bytes": int(dataset.id.get_storage_size())}
 
 
 def _temp_name(path: str) -> str:

@@ -10,6 +10,7 @@ Both backends build the same logical tree from these specs (DESIGN.md, "Format v
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -32,6 +33,19 @@ CACHE_PREFIX = "cache/"
 
 PARTIAL_PREFIX = ".partial-"
 TRASH_PREFIX = ".trash-"
+
+COMMIT_ATTR = "uwlpd_commit"
+"""Group attribute holding a trial's or calibration's commit record (format 1.3), written last:
+each array's shape, dtype and codec and each stored file's size and crc32c."""
+CATALOG_CRC_ATTR = "rows_crc32c"
+"""Catalog attribute: crc32c of the canonical JSON of its ``rows`` (format 1.3)."""
+STORE_ATTRS = (COMPLETE_ATTR, COMMIT_ATTR)
+"""Group attributes that belong to the store, not to the metadata."""
+
+LOCK_SUFFIX = ".uwlpd-lock"
+STAGE_INFIX = ".stage-"
+ZARR_TEMP_SUFFIX = ".partial"
+"""zarr-python writes each file as ``<name>.<hex>.partial`` and renames it into place."""
 
 SHARD_FRAMES = 32
 """Frames per shard (Zarr) of every per-frame array."""
@@ -173,6 +187,26 @@ def trial_path(trial_id: str) -> str:
 def calibration_path(calibration_id: str) -> str:
     """Group path of a calibration."""
     return f"{CALIBRATIONS}/{calibration_id}"
+
+
+def meta_attrs(attrs: Mapping[str, Any]) -> dict[str, Any]:
+    """A group's attributes without those of the store (``complete``, the commit record)."""
+    return {k: v for k, v in attrs.items() if k not in STORE_ATTRS}
+
+
+def sibling(path: str, infix: str, tag: str = "") -> str:
+    """A hidden name beside the dataset at ``path``: ``<dir>/.<name><infix><tag>``.
+
+    The dataset's lock (``infix`` :data:`LOCK_SUFFIX`), a staged new dataset or HDF5 session
+    (:data:`PARTIAL_PREFIX`) and an HDF5 ingest's Zarr staging (:data:`STAGE_INFIX`) live there.
+    """
+    directory, base = os.path.split(os.path.abspath(path.rstrip("/")))
+    return os.path.join(directory, f".{base}{infix}{tag}")
+
+
+def lock_path(path: str) -> str:
+    """The lock file of the local dataset at ``path`` (beside it; it exists while a writer runs)."""
+    return sibling(path, LOCK_SUFFIX)
 
 
 def is_hidden(name: str) -> bool:

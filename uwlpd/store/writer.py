@@ -12,6 +12,7 @@ import numpy as np
 
 from uwlpd.errors import (
     CalibrationNotFoundError,
+    CorruptDataError,
     LayoutError,
     MetadataError,
     TrialExistsError,
@@ -24,8 +25,9 @@ from uwlpd.meta.trial import RobotTrialMeta, SimTrialMeta, parse_trial_meta
 from uwlpd.meta.version import FORMAT_VERSION
 from uwlpd.store import layout
 from uwlpd.store.backend import Backend, backend_class, detect_format
-from uwlpd.store.catalog import flatten_meta
+from uwlpd.store.catalog import catalog_attrs, catalog_rows, flatten_meta
 from uwlpd.store.checks import array_problems
+from uwlpd.store.lock import DatasetLock, acquire_lock
 from uwlpd.store.opening import open_backend, read_info
 
 AnyMeta = RobotTrialMeta | SimTrialMeta
@@ -38,39 +40,58 @@ class DatasetWriter:
     temporary copy of the file and replaces the original on :meth:`close`; leaving the
     ``with`` block with an exception discards the whole session.
 
-    Use :meth:`create` for a new dataset and :meth:`open` to add to an existing one.
+    Use :meth:`create` for a new dataset and :meth:`open` to add to an existing one. Both take
+    the dataset's lock (:mod:`uwlpd.store.lock`) and hold it until :meth:`close` or
+    :meth:`abort`: one writing process at a time; a second fails at once with
+    :class:`~uwlpd.errors.DatasetLockedError`, or waits up to ``wait_s``.
     """
 
-    def __init__(self, backend: Backend, info: DatasetInfo) -> None:
+    def __init__(self, backend: Backend, info: DatasetInfo, lock: DatasetLock | None = None) -> None:
         self.backend = backend
         self._info = info
         self._closed = False
+        self._lock = lock
 
     # -- construction -----------------------------------------------------------------
 
     @classmethod
     def create(
         cls, url: str | os.PathLike[str], info: DatasetInfo | Mapping[str, Any], *,
-        format: str | None = None, overwrite: bool = False,
+        format: str | None = None, overwrite: bool = False, wait_s: float = 0.0, lock_token: str | None = None,
     ) -> DatasetWriter:
-        """Create a new dataset at ``url`` (``format`` from the suffix if not given)."""
+        """Create a new dataset at ``url`` (``format`` from the suffix if not given).
+
+        ``wait_s``: how long to wait for another writer's lock, s. ``lock_token``: join the
+        lock a run already holds (its worker processes) instead of taking it.
+        """
         url = os.fspath(url)
         info = info if isinstance(info, DatasetInfo) else validate_model(DatasetInfo, info, "DatasetInfo")
         if not info.created:
             info = info.model_copy(update={"created": _now()})
         kind = format or detect_format(url, for_create=True)
         root = {layout.FORMAT_ATTR: FORMAT_VERSION, layout.INFO_ATTR: info.model_dump(mode="json")}
-        backend = backend_class(kind).create(url, root, overwrite=overwrite)
-        for group in (layout.TRIALS, layout.CALIBRATIONS):
-            backend.set_group_attrs(group, {})
-        backend.set_group_attrs(layout.CATALOG, {layout.CATALOG_ROWS_ATTR: []})
-        return cls(backend, info)
+        lock = acquire_lock(url, wait_s=wait_s, token=lock_token)
+        try:
+            backend = backend_class(kind).create(url, root, overwrite=overwrite)
+            for group in (layout.TRIALS, layout.CALIBRATIONS):
+                backend.set_group_attrs(group, {})
+            backend.set_group_attrs(layout.CATALOG, catalog_attrs([]))
+        except BaseException:
+            lock.release()
+            raise
+        return cls(backend, info, lock)
 
     @classmethod
-    def open(cls, url: str | os.PathLike[str]) -> DatasetWriter:
-        """Open an existing dataset to add to it."""
-        backend = open_backend(os.fspath(url), read_only=False)
-        return cls(backend, read_info(backend))
+    def open(cls, url: str | os.PathLike[str], *, wait_s: float = 0.0, lock_token: str | None = None) -> DatasetWriter:
+        """Open an existing dataset to add to it (``wait_s``, ``lock_token``: as for :meth:`create`)."""
+        url = os.fspath(url)
+        lock = acquire_lock(url, wait_s=wait_s, token=lock_token)
+        try:
+            backend = open_backend(url, read_only=False)
+            return cls(backend, read_info(backend), lock)
+        except BaseException:
+            lock.release()
+            raise
 
     def __enter__(self) -> DatasetWriter:
         return self
@@ -87,15 +108,26 @@ class DatasetWriter:
         """Make everything written durable and release the dataset."""
         if not self._closed:
             self._closed = True
-            self.backend.commit()
-            self.backend.close()
+            try:
+                self.backend.commit()
+                self.backend.close()
+            finally:
+                self._release()
 
     def abort(self) -> None:
         """Discard what has not been made durable (all of an HDF5 session) and release."""
         if not self._closed:
             self._closed = True
-            self.backend.abort()
-            self.backend.close()
+            try:
+                self.backend.abort()
+                self.backend.close()
+            finally:
+                self._release()
+
+    def _release(self) -> None:
+        if self._lock is not None:
+            self._lock.release()
+            self._lock = None
 
     # -- dataset info -----------------------------------------------------------------
 
@@ -224,18 +256,32 @@ class DatasetWriter:
             raise WriteError(f"writing {parent}/{name} in {self.backend.url} failed: {exc}") from exc
 
     def _catalog_rows(self) -> list[dict[str, Any]]:
-        attrs = self.backend.group_attrs(layout.CATALOG) or {}
-        rows = attrs.get(layout.CATALOG_ROWS_ATTR, [])
-        return list(rows) if isinstance(rows, list) else []
+        """The stored rows; a damaged catalog is rebuilt from the trials' metadata."""
+        try:
+            rows = catalog_rows(self.backend.group_attrs(layout.CATALOG) or {}, self.backend.metadata_location(
+                layout.CATALOG))
+        except CorruptDataError:
+            rows = None
+        if rows is None:
+            rows = [flatten_meta(self._stored_meta(t)) for t in sorted(self._trial_names())]
+        return rows
+
+    def _stored_meta(self, trial_id: str) -> AnyMeta:
+        attrs = layout.meta_attrs(self.backend.group_attrs(layout.trial_path(trial_id)) or {})
+        return parse_trial_meta(attrs, self._info.vocabulary)
 
     def _put_catalog_row(self, trial: AnyMeta) -> None:
         rows = [r for r in self._catalog_rows() if r.get("trial_id") != trial.trial_id]
         rows.append(flatten_meta(trial))
-        self.backend.set_group_attrs(layout.CATALOG, {layout.CATALOG_ROWS_ATTR: rows})
+        self.set_catalog(rows)
 
     def _drop_catalog_row(self, trial_id: str) -> None:
         rows = [r for r in self._catalog_rows() if r.get("trial_id") != trial_id]
-        self.backend.set_group_attrs(layout.CATALOG, {layout.CATALOG_ROWS_ATTR: rows})
+        self.set_catalog(rows)
+
+    def set_catalog(self, rows: list[dict[str, Any]]) -> None:
+        """Store the catalog ``rows`` with their checksum."""
+        self.backend.set_group_attrs(layout.CATALOG, catalog_attrs(rows))
 
 
 def _copy_blocks(source: Any, target: Any, shape: tuple[int, ...]) -> None:

@@ -18,7 +18,6 @@ more than the noise (docs/benchmarks.md).
 
 from __future__ import annotations
 
-import operator
 import os
 import shutil
 import uuid
@@ -32,16 +31,19 @@ import numpy as np
 import zarr
 from zarr.codecs import BloscCodec, Crc32cCodec
 
-from uwlpd.errors import DatasetExistsError, DatasetNotFoundError, ReadOnlyError, WriteError
+from uwlpd.errors import CorruptDataError, DatasetExistsError, DatasetNotFoundError, ReadOnlyError, WriteError
+from uwlpd.store import commit as records
 from uwlpd.store.backend import ArrayHandle, Backend, GroupWriter, JSONDict, is_remote, local_path
 from uwlpd.store.layout import (
+    COMMIT_ATTR,
     COMPLETE_ATTR,
     PARTIAL_PREFIX,
     TRASH_PREFIX,
     ArraySpec,
     Codec,
 )
-from uwlpd.store.zarr_direct import ShardLayout, read_frames, shard_layout, write_shard
+from uwlpd.store.zarr_array import ZarrArray, frame_selection
+from uwlpd.store.zarr_direct import ShardLayout, shard_layout, write_shard
 
 numcodecs.blosc.use_threads = False
 
@@ -75,105 +77,6 @@ def _open_store(url: str, read_only: bool) -> Any:
     if is_remote(url):
         return zarr.storage.FsspecStore.from_url(url, read_only=read_only)
     return zarr.storage.LocalStore(local_path(url), read_only=read_only)
-
-
-def frame_selection(key: Any, shape: tuple[int, ...]) -> tuple[range, tuple[Any, ...], bool] | None:
-    """Split an indexing key into frames (axis 0) and the indexing of each frame.
-
-    Args:
-        key: what was passed to ``a[key]``.
-        shape: the array's shape.
-
-    Returns:
-        ``(frames, rest, single)``: the frames to read (a range with a positive step), the
-        basic index to apply to the stacked frames after the frame axis, and whether axis 0
-        was an integer (dropped from the result); ``None`` when the key is anything else
-        (lists, masks, negative steps, out-of-range frames): zarr handles those.
-    """
-    rest: tuple[Any, ...] = ()
-    if isinstance(key, tuple):
-        if not key:
-            return range(shape[0]), (), False
-        key, rest = key[0], key[1:]
-        if key is Ellipsis or not _basic_rest(rest, len(shape) - 1):
-            return None
-    if key is Ellipsis:
-        return range(shape[0]), (), False
-    if isinstance(key, slice):
-        if key.step is not None and (not isinstance(key.step, (int, np.integer)) or key.step <= 0):
-            return None
-        return range(*key.indices(shape[0])), rest, False
-    if isinstance(key, (bool, np.bool_)):
-        return None
-    try:
-        frame = operator.index(key)
-    except TypeError:
-        return None
-    frame = frame + shape[0] if frame < 0 else frame
-    if not 0 <= frame < shape[0]:
-        return None
-    return range(frame, frame + 1), rest, True
-
-
-def _basic_rest(rest: tuple[Any, ...], ndim: int) -> bool:
-    ellipses = 0
-    for k in rest:
-        if k is Ellipsis:
-            ellipses += 1
-        elif isinstance(k, slice):
-            if k.step is not None and (not isinstance(k.step, (int, np.integer)) or k.step <= 0):
-                return False
-        elif isinstance(k, (bool, np.bool_)) or not isinstance(k, (int, np.integer)):
-            return False
-    return ellipses <= 1 and len(rest) - ellipses <= ndim
-
-
-class ZarrArray:
-    """An :class:`ArrayHandle` over a zarr array.
-
-    Integer and slice keys on the frame axis (optionally followed by basic indexing of each
-    frame) of a local sharded array are read directly from the shard files; every other key
-    goes through zarr.
-    """
-
-    def __init__(self, array: zarr.Array[Any]) -> None:
-        self._array = array
-        self._layout: ShardLayout | None = shard_layout(array)
-
-    @property
-    def shape(self) -> tuple[int, ...]:
-        return tuple(self._array.shape)
-
-    @property
-    def dtype(self) -> np.dtype[Any]:
-        return np.dtype(self._array.dtype)
-
-    @property
-    def attrs(self) -> JSONDict:
-        return dict(self._array.attrs)
-
-    @property
-    def zarr_array(self) -> zarr.Array[Any]:
-        """The underlying zarr array."""
-        return self._array
-
-    @property
-    def direct(self) -> bool:
-        """Whether frame reads bypass zarr (local sharded array of a supported layout)."""
-        return self._layout is not None
-
-    def __getitem__(self, key: Any) -> np.ndarray:
-        if self._layout is not None:
-            selection = frame_selection(key, self._layout.shape)
-            if selection is not None:
-                frames, rest, single = selection
-                data = read_frames(self._layout, frames)
-                if single:
-                    data = data.reshape(self._layout.shape[1:])
-                elif rest:
-                    rest = (slice(None), *rest)
-                return np.ascontiguousarray(data[rest]) if rest else data
-        return np.asarray(self._array[key])
 
 
 class ShardPool:
@@ -280,6 +183,7 @@ class ZarrGroupWriter(GroupWriter):
             backend.store, path=self._path, mode="w", attributes={COMPLETE_ATTR: False}
         )
         self._pool: ShardPool | None = None
+        self._entries: dict[str, dict[str, Any]] = {}
 
     def create_array(self, spec: ArraySpec, shape: tuple[int, ...], attrs: JSONDict) -> Any:
         dims = [_DIM_NAMES.get(d, str(d)) for d in spec.dims]
@@ -295,6 +199,7 @@ class ZarrGroupWriter(GroupWriter):
             attributes=attrs,
             dimension_names=dims,
         )
+        self._entries[spec.name] = records.array_entry(shape, spec.dtype, spec.codec)
         layout = shard_layout(array) if self._local and spec.per_frame else None
         if layout is None:
             return array
@@ -307,7 +212,9 @@ class ZarrGroupWriter(GroupWriter):
             self._pool.wait()
             self._pool.shutdown()
             self._pool = None
-        self._group.attrs.put({**attrs, COMPLETE_ATTR: True})
+        directory = os.path.join(self._backend.root_dir, self._path) if self._local else None
+        record = records.make_record(attrs, self._entries, directory)
+        self._group.attrs.put({**attrs, COMPLETE_ATTR: True, COMMIT_ATTR: record})  # the commit record, last
         if self._local:
             self._move_into_place()
 
@@ -397,12 +304,28 @@ class ZarrBackend(Backend):
         self._check_writable()
         self._root.attrs.put(attrs)
 
+    def metadata_location(self, path: str) -> str:
+        """The file holding the group's metadata (for messages)."""
+        return f"{self.url.rstrip('/')}/{path}/zarr.json"
+
     def _group(self, path: str) -> zarr.Group | None:
+        """The group at ``path``; ``None`` if there is none (or an array is there).
+
+        Raises:
+            CorruptDataError: its ``zarr.json`` exists but cannot be read.
+        """
         try:
             node = zarr.open_group(self.store, path=path, mode="r", use_consolidated=False)
-        except (FileNotFoundError, KeyError, ValueError, TypeError):
+        except (zarr.errors.NodeNotFoundError, zarr.errors.ContainsArrayError, FileNotFoundError):
             return None
+        except Exception as exc:
+            raise CorruptDataError(f"{self.metadata_location(path)} cannot be read ({type(exc).__name__}: {exc}); "
+                                   "the file is damaged: restore it or re-write the group") from None
         return node
+
+    def _raw_attrs(self, path: str) -> JSONDict | None:
+        node = self._group(path)
+        return dict(node.attrs) if node is not None else None
 
     def children(self, group: str) -> list[str]:
         if not is_remote(self.url):
@@ -417,8 +340,30 @@ class ZarrBackend(Backend):
         return sorted(node.group_keys()) if node is not None else []
 
     def group_attrs(self, path: str) -> JSONDict | None:
-        node = self._group(path)
-        return dict(node.attrs) if node is not None else None
+        attrs = self._raw_attrs(path)
+        if attrs is not None:
+            attrs.pop(COMMIT_ATTR, None)
+        return attrs
+
+    def commit_record(self, path: str) -> JSONDict | None:
+        record = (self._raw_attrs(path) or {}).get(COMMIT_ATTR)
+        return record if isinstance(record, dict) else None
+
+    def stray_children(self, group: str) -> list[str]:
+        if is_remote(self.url):
+            return []
+        directory = os.path.join(self.root_dir, group)
+        if not os.path.isdir(directory):
+            return []
+        return sorted(n for n in os.listdir(directory) if not n.startswith(".")
+                      and os.path.isdir(os.path.join(directory, n))
+                      and not os.path.isfile(os.path.join(directory, n, "zarr.json")))
+
+    def check_group(self, path: str, deep: bool = False) -> list[str]:
+        record = self.commit_record(path)
+        if record is None or is_remote(self.url):
+            return []
+        return records.check_files(os.path.join(self.root_dir, path), record, path)
 
     def set_group_attrs(self, path: str, attrs: JSONDict) -> None:
         self._check_writable()
@@ -426,14 +371,29 @@ class ZarrBackend(Backend):
         node.attrs.put(attrs)
 
     def arrays(self, path: str) -> dict[str, ArrayHandle]:
-        node = self._group(path)
-        if node is None:
+        raw = self._raw_attrs(path)
+        if raw is None:
             return {}
-        return {
-            name: ZarrArray(member)
-            for name, member in node.members(max_depth=None)
-            if isinstance(member, zarr.Array)
-        }
+        if is_remote(self.url):
+            node = self._group(path)
+            assert node is not None
+            try:
+                members = list(node.members(max_depth=None))
+            except Exception as exc:
+                raise CorruptDataError(f"the arrays of {self.url}/{path} cannot be read ({exc})") from None
+            return {name: ZarrArray(member) for name, member in members if isinstance(member, zarr.Array)}
+        record = raw.get(COMMIT_ATTR) if isinstance(raw.get(COMMIT_ATTR), dict) else None
+        found = {name: self._array(f"{path}/{name}", records.record_files(record, name))
+                 for name in _array_dirs(os.path.join(self.root_dir, path))}
+        return dict(sorted(found.items()))
+
+    def _array(self, path: str, committed: dict[str, tuple[int, int]]) -> ZarrArray:
+        try:
+            array = zarr.open_array(self.store, path=path, mode="r", use_consolidated=False)
+        except Exception as exc:
+            raise CorruptDataError(f"{self.metadata_location(path)} cannot be read as a Zarr array "
+                                   f"({type(exc).__name__}: {exc}); restore it or re-write the group") from None
+        return ZarrArray(array, committed, os.path.join(self.root_dir, path))
 
     def begin_group(self, parent: str, name: str, overwrite: bool) -> GroupWriter:
         self._check_writable()
@@ -450,3 +410,25 @@ class ZarrBackend(Backend):
                 fs.rm(target, recursive=True)
         else:
             shutil.rmtree(os.path.join(self.root_dir, path), ignore_errors=True)
+
+
+def _array_dirs(directory: str) -> list[str]:
+    """Paths (relative to ``directory``, ``/``-separated) of the Zarr arrays below a group directory."""
+    import json
+
+    out = []
+    for root, dirs, files in os.walk(directory):
+        dirs[:] = sorted(d for d in dirs if not d.startswith(".") and d != "c")
+        if root == directory or "zarr.json" not in files:
+            continue
+        meta = os.path.join(root, "zarr.json")
+        try:
+            with open(meta, "rb") as fh:
+                node_type = json.loads(fh.read()).get("node_type")
+        except (OSError, ValueError, AttributeError) as exc:
+            raise CorruptDataError(f"{meta} cannot be read ({type(exc).__name__}: {exc}); the file is damaged: "
+                                   "restore it or re-write the group") from None
+        if node_type == "array":
+            out.append(os.path.relpath(root, directory).replace(os.sep, "/"))
+            dirs[:] = []
+    return out

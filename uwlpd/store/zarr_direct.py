@@ -27,9 +27,11 @@ import os
 import sys
 import threading
 from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from typing import Any
 
+import crc32c
 import google_crc32c
 import numpy as np
 import zarr
@@ -68,6 +70,9 @@ class ShardLayout:
         chunk_frames: frames per inner chunk.
         codec: how one inner chunk is stored (compressor, checksum).
         chunk_key: shard number -> key of its file relative to ``directory`` (``c/3/0/0``).
+        committed: shard number -> ``(size, crc32c)`` of its file as the trial's commit record
+            lists it (empty: no record). A listed shard that is missing, or whose size or
+            crc32c differ, is damaged; the crc32c is checked once per file version and process.
     """
 
     directory: str
@@ -78,6 +83,7 @@ class ShardLayout:
     chunk_frames: int
     codec: StoredChunks
     chunk_key: Callable[[int], str]
+    committed: Mapping[int, tuple[int, int]] = field(default_factory=dict, compare=False)
 
     @property
     def chunk_shape(self) -> tuple[int, ...]:
@@ -160,6 +166,9 @@ def _plain_index(sharding: ShardingCodec) -> bool:
 
 _index_cache: dict[tuple[str, int, int, int], list[tuple[int, int] | None]] = {}
 _index_lock = threading.Lock()
+_verified: set[tuple[str, int, int, int]] = set()
+VERIFIED_CACHE_SIZE = 1 << 20
+"""Shard file versions whose crc32c was checked against a commit record, kept per process."""
 _scratch = threading.local()
 
 
@@ -167,6 +176,40 @@ def clear_index_cache() -> None:
     """Forget every cached shard index."""
     with _index_lock:
         _index_cache.clear()
+        _verified.clear()
+
+
+def verify_committed(layout: ShardLayout, shard: int, fd: int, path: str) -> None:
+    """Check an open shard file against the commit record (size always; crc32c once per version).
+
+    Raises:
+        CorruptDataError: the file differs from the one the trial was committed with.
+    """
+    entry = layout.committed.get(shard)
+    if entry is None:
+        return
+    size, crc = entry
+    st = os.fstat(fd)
+    if st.st_size != size:
+        raise _corrupt(path, f"it has {st.st_size} bytes, but the trial was committed with {size} (truncated or "
+                             "replaced)")
+    key = (path, st.st_ino, st.st_mtime_ns, st.st_size)
+    if key in _verified:
+        return
+    computed, offset = 0, 0
+    while offset < size:
+        block = os.pread(fd, min(1 << 24, size - offset), offset)
+        if not block:
+            break
+        computed = crc32c.crc32c(block, computed)
+        offset += len(block)
+    if computed != crc:
+        raise _corrupt(path, f"its crc32c {computed:08x} is not the {crc:08x} the trial was committed with "
+                             "(replaced or damaged)")
+    with _index_lock:
+        if len(_verified) >= VERIFIED_CACHE_SIZE:
+            _verified.clear()
+        _verified.add(key)
 
 
 def _corrupt(path: str, what: str) -> CorruptDataError:
@@ -251,9 +294,12 @@ def _read_from_shard(layout: ShardLayout, shard: int, frames: range, out: np.nda
     try:
         fd = os.open(path, os.O_RDONLY)
     except FileNotFoundError:
+        if shard in layout.committed:
+            raise _corrupt(path, "the file is missing, but the trial was committed with it") from None
         out[...] = layout.fill_value
         return
     try:
+        verify_committed(layout, shard, fd, path)
         index = shard_index(layout, fd, path)
         first = shard * layout.shard_frames
         rows = [divmod(f - first, layout.chunk_frames) for f in frames]

@@ -1,0 +1,79 @@
+"""What interrupted writes leave behind, found and removed by the next writer under the lock.
+
+A local dataset's leftovers are, all hidden:
+
+- ``trials/.partial-*``, ``trials/.trash-*`` and the same under ``calibrations/`` (Zarr groups
+  of a write that never committed, or old trials an overwrite was replacing);
+- ``*.<hex>.partial`` files that zarr-python writes and renames into place, in the root,
+  ``trials/``, ``calibrations/`` and ``catalog/``;
+- beside the dataset: ``.<name>.partial-*`` (a new dataset being converted, an HDF5 writing
+  session) and ``.<name>.stage-*`` (the Zarr staging of an HDF5 ingest).
+
+Only the writer that holds the dataset's lock (:mod:`uwlpd.store.lock`) may remove them:
+while a writer runs, these are its work in progress.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+
+from uwlpd.store import layout
+from uwlpd.store.backend import is_remote, local_path
+
+_ZARR_TEMP = re.compile(r"\.[0-9a-f]{32}" + re.escape(layout.ZARR_TEMP_SUFFIX) + "$")
+_GROUP_DIRS = (layout.TRIALS, layout.CALIBRATIONS)
+_FILE_DIRS = ("", layout.TRIALS, layout.CALIBRATIONS, layout.CATALOG)
+
+
+def find_leftovers(url: str) -> list[str]:
+    """Paths of the leftovers of interrupted writes of the local dataset at ``url``, sorted
+    (none for a remote URL: object stores are not scanned)."""
+    if is_remote(url):
+        return []
+    path = os.path.abspath(local_path(url).rstrip("/"))
+    found = _siblings(path)
+    if os.path.isdir(path):
+        for group in _GROUP_DIRS:
+            found += [p for p in _entries(os.path.join(path, group))
+                      if os.path.basename(p).startswith((layout.PARTIAL_PREFIX, layout.TRASH_PREFIX))]
+        for directory in _FILE_DIRS:
+            found += [p for p in _entries(os.path.join(path, directory))
+                      if os.path.isfile(p) and _ZARR_TEMP.search(os.path.basename(p))]
+    return sorted(set(found))
+
+
+def remove_leftovers(url: str) -> list[str]:
+    """Remove :func:`find_leftovers` (call only while holding the dataset's lock).
+
+    Returns:
+        The paths removed.
+    """
+    removed = find_leftovers(url)
+    for path in removed:
+        if os.path.isdir(path) and not os.path.islink(path):
+            shutil.rmtree(path, ignore_errors=True)
+        else:
+            try:
+                os.remove(path)
+            except FileNotFoundError:
+                pass
+    return removed
+
+
+def _siblings(path: str) -> list[str]:
+    directory, base = os.path.split(path)
+    prefixes = tuple(f".{base}{infix}" for infix in (layout.PARTIAL_PREFIX, layout.STAGE_INFIX))
+    return [os.path.join(directory, n) for n in _names(directory) if n.startswith(prefixes)]
+
+
+def _entries(directory: str) -> list[str]:
+    return [os.path.join(directory, n) for n in _names(directory)]
+
+
+def _names(directory: str) -> list[str]:
+    try:
+        return os.listdir(directory or ".")
+    except (FileNotFoundError, NotADirectoryError):
+        return []

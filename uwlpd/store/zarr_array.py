@@ -1,0 +1,154 @@
+"""Reading a stored Zarr array: frames straight from local shards, everything else through zarr.
+
+A trial committed with a record (format 1.3, :mod:`uwlpd.store.commit`) passes the files the
+record lists: a listed shard that is missing, or whose size or crc32c differ from the record,
+is a :class:`~uwlpd.errors.CorruptDataError`; so is any chunk zarr itself fails to decode.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import operator
+import os
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import zarr
+
+from uwlpd.errors import CorruptDataError
+from uwlpd.store.backend import JSONDict
+from uwlpd.store.zarr_direct import ShardLayout, read_frames, shard_layout
+
+def frame_selection(key: Any, shape: tuple[int, ...]) -> tuple[range, tuple[Any, ...], bool] | None:
+    """Split an indexing key into frames (axis 0) and the indexing of each frame.
+
+    Args:
+        key: what was passed to ``a[key]``.
+        shape: the array's shape.
+
+    Returns:
+        ``(frames, rest, single)``: the frames to read (a range with a positive step), the
+        basic index to apply to the stacked frames after the frame axis, and whether axis 0
+        was an integer (dropped from the result); ``None`` when the key is anything else
+        (lists, masks, negative steps, out-of-range frames): zarr handles those.
+    """
+    rest: tuple[Any, ...] = ()
+    if isinstance(key, tuple):
+        if not key:
+            return range(shape[0]), (), False
+        key, rest = key[0], key[1:]
+        if key is Ellipsis or not _basic_rest(rest, len(shape) - 1):
+            return None
+    if key is Ellipsis:
+        return range(shape[0]), (), False
+    if isinstance(key, slice):
+        if key.step is not None and (not isinstance(key.step, (int, np.integer)) or key.step <= 0):
+            return None
+        return range(*key.indices(shape[0])), rest, False
+    if isinstance(key, (bool, np.bool_)):
+        return None
+    try:
+        frame = operator.index(key)
+    except TypeError:
+        return None
+    frame = frame + shape[0] if frame < 0 else frame
+    if not 0 <= frame < shape[0]:
+        return None
+    return range(frame, frame + 1), rest, True
+
+
+def _basic_rest(rest: tuple[Any, ...], ndim: int) -> bool:
+    ellipses = 0
+    for k in rest:
+        if k is Ellipsis:
+            ellipses += 1
+        elif isinstance(k, slice):
+            if k.step is not None and (not isinstance(k.step, (int, np.integer)) or k.step <= 0):
+                return False
+        elif isinstance(k, (bool, np.bool_)) or not isinstance(k, (int, np.integer)):
+            return False
+    return ellipses <= 1 and len(rest) - ellipses <= ndim
+
+
+class ZarrArray:
+    """An :class:`ArrayHandle` over a zarr array.
+
+    Integer and slice keys on the frame axis (optionally followed by basic indexing of each
+    frame) of a local sharded array are read directly from the shard files; every other key
+    goes through zarr.
+    """
+
+    def __init__(self, array: zarr.Array[Any], committed: Mapping[str, tuple[int, int]] | None = None,
+                 directory: str | None = None) -> None:
+        self._array = array
+        self._layout: ShardLayout | None = shard_layout(array)
+        self._directory = directory
+        self._committed = dict(committed or {})
+        if self._layout is not None and self._committed:
+            shards = {}
+            for shard in range(self._layout.num_shards):
+                entry = self._committed.get(self._layout.chunk_key(shard))
+                if entry is not None:
+                    shards[shard] = entry
+            self._layout = dataclasses.replace(self._layout, committed=shards)
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return tuple(self._array.shape)
+
+    @property
+    def dtype(self) -> np.dtype[Any]:
+        return np.dtype(self._array.dtype)
+
+    @property
+    def attrs(self) -> JSONDict:
+        return dict(self._array.attrs)
+
+    @property
+    def zarr_array(self) -> zarr.Array[Any]:
+        """The underlying zarr array."""
+        return self._array
+
+    @property
+    def direct(self) -> bool:
+        """Whether frame reads bypass zarr (local sharded array of a supported layout)."""
+        return self._layout is not None
+
+    def __getitem__(self, key: Any) -> np.ndarray:
+        if self._layout is not None:
+            selection = frame_selection(key, self._layout.shape)
+            if selection is not None:
+                frames, rest, single = selection
+                data = read_frames(self._layout, frames)
+                if single:
+                    data = data.reshape(self._layout.shape[1:])
+                elif rest:
+                    rest = (slice(None), *rest)
+                return np.ascontiguousarray(data[rest]) if rest else data
+        self._check_committed_files()
+        try:
+            return np.asarray(self._array[key])
+        except (IndexError, TypeError):
+            raise
+        except Exception as exc:  # a chunk zarr cannot decode: a crc32c mismatch, a truncated file
+            where = self._directory or self._array.path
+            raise CorruptDataError(f"array {where} cannot be read ({type(exc).__name__}: {exc}); the data is "
+                                   "damaged: re-write the trial or restore the file") from None
+
+    def _check_committed_files(self) -> None:
+        """Committed files that are missing or of another size (zarr would read fill values)."""
+        if self._directory is None:
+            return
+        for rel, (size, _crc) in self._committed.items():
+            path = os.path.join(self._directory, rel)
+            try:
+                actual = os.path.getsize(path)
+            except OSError:
+                raise CorruptDataError(f"{path} is missing, but its trial was committed with it; restore the "
+                                       "file or re-write the trial") from None
+            if actual != size:
+                raise CorruptDataError(f"{path} has {actual} bytes, but its trial was committed with {size}; "
+                                       "restore the file or re-write the trial")
+
+
