@@ -87,8 +87,13 @@ def test_without_keep_going_the_run_stops(recordings: list[Path], calibration: P
     out = tmp_path / "ds.zarr"
     with pytest.raises(IngestError):
         ingest([str(bad), str(recordings[1])], str(calibration), str(out))
-    with uwlpd.open_dataset(out) as ds:
-        assert ds.trial_ids == []
+    assert not out.exists()  # nothing was ingested, so the run leaves no (empty) dataset behind
+    assert not [n for n in os.listdir(tmp_path) if n.startswith(".")]
+    good = ingest([str(recordings[1])], str(calibration), str(out))
+    with pytest.raises(IngestError):
+        ingest([str(bad), str(recordings[2])], str(calibration), str(out))
+    with uwlpd.open_dataset(out) as ds:  # a dataset the run did not create stays, as it was
+        assert ds.trial_ids == [o.trial_id for o in good.written]
     assert validate_dataset(str(out)).ok
 
 

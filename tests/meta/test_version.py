@@ -46,5 +46,5 @@ def test_malformed(bad: object) -> None:
 
 
 def test_is_newer_minor() -> None:
-    assert is_newer_minor((1, 3)) and not is_newer_minor((1, 2)) and not is_newer_minor((1, 0))
+    assert is_newer_minor((1, 4)) and not is_newer_minor((1, 3)) and not is_newer_minor((1, 0))
     assert not is_newer_minor((2, 2))

@@ -47,7 +47,8 @@ def test_problems_are_listed_and_named(good: Path) -> None:
     assert f"{trials}/r1/depth/zarr.json: 1463 bytes, but trials/r1 was committed with 1464 bytes" in text
     assert "trial 'r1': calibration_id 'missing-cal' is not in the dataset" in text
     assert "trial 'r1': array 'depth' attribute units is 'm', expected 'mm'" in text
-    assert "catalog/zarr.json: the catalog row of trial 'r1' differs from the trial's metadata in calibration_id" in text
+    assert ("catalog/zarr.json: the catalog row of trial 'r1' differs from the trial's metadata in "
+            "calibration_id") in text
     assert not any("'s0'" in p for p in report.problems)
 
 

@@ -18,7 +18,8 @@ from uwlpd.store import layout, zarr_chunks, zarr_direct
 from uwlpd.store.dataset import open_dataset
 from uwlpd.store.examples import robot_arrays, robot_meta
 from uwlpd.store.writer import DatasetWriter
-from uwlpd.store.zarr_backend import ShardedArrayWriter, ShardPool, ZarrArray, frame_selection
+from uwlpd.store.zarr_array import ZarrArray, frame_selection
+from uwlpd.store.zarr_backend import ShardedArrayWriter, ShardPool
 
 FRAMES = 11
 SHARD = 4

@@ -78,10 +78,11 @@ def _table(rows: Sequence[Mapping[str, object]]) -> str:
 
 @click.command("validate")
 @click.argument("dataset")
+@click.option("--deep", is_flag=True, help="Also read and check every chunk of every array.")
 @handle_errors
-def validate(dataset: str) -> None:
-    """Check DATASET's layout, dtypes, shapes and attributes; exit 1 listing the problems."""
-    report = validate_dataset(dataset)
+def validate(dataset: str, deep: bool) -> None:
+    """Check DATASET's layout, dtypes, shapes, attributes and committed files; exit 1 listing the problems."""
+    report = validate_dataset(dataset, deep=deep)
     for warning in report.warnings:
         click.echo(f"warning: {warning}", err=True)
     if not report.ok:
@@ -96,13 +97,16 @@ def validate(dataset: str) -> None:
 @click.argument("destination")
 @click.option("--format", "fmt", type=click.Choice(["zarr", "hdf5"]), default=None,
               help="Format of DESTINATION (default: from its suffix; .h5/.hdf5 = HDF5).")
+@click.option("--wait", "wait_s", type=click.FloatRange(min=0), default=0.0, show_default=True, metavar="SECONDS",
+              help="Wait up to SECONDS for another writer of the dataset to finish (default: fail at once).")
 @handle_errors
-def convert(source: str, destination: str, fmt: str | None) -> None:
+def convert(source: str, destination: str, fmt: str | None, wait_s: float) -> None:
     """Copy SOURCE into a new dataset DESTINATION in another format, losslessly."""
     with open_dataset(source) as ds:
         total = len(ds.trial_ids)
     with tqdm(total=total, desc="convert", unit="trial", disable=None) as bar:
-        count = convert_dataset(source, destination, format=fmt, progress=lambda _tid: bar.update())
+        count = convert_dataset(source, destination, format=fmt, progress=lambda _tid: bar.update(),
+                                 wait_s=wait_s)
     click.echo(f"converted {count} trials: {source} -> {destination}")
 
 

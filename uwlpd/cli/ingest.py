@@ -28,17 +28,19 @@ from uwlpd.errors import IngestError
               help="How thermal counts map to temperature, for every recording (overrides trial.yaml's "
                    "thermal_radiometry; default centikelvin): centikelvin, decikelvin, optris-ros, relative "
                    "or linear:SCALE_K_PER_COUNT,OFFSET_K.")
+@click.option("--wait", "wait_s", type=click.FloatRange(min=0), default=0.0, show_default=True, metavar="SECONDS",
+              help="Wait up to SECONDS for another writer of the dataset to finish (default: fail at once).")
 @handle_errors
 def ingest(recordings: tuple[str, ...], calibration: str, output: str, fmt: str | None, workers: int,
            scheduler: str | None, keep_going: bool, resume: bool, overwrite: bool, color_topic: str | None,
-           depth_topic: str | None, thermal_topic: str | None, radiometry: str | None) -> None:
+           depth_topic: str | None, thermal_topic: str | None, radiometry: str | None, wait_s: float) -> None:
     """Convert RECORDINGS (MCAP, ROS 1 bags, folder captures) into a labelled dataset."""
     from uwlpd.ingest.batch import IngestOptions
     from uwlpd.ingest.batch import ingest as run
     from uwlpd.meta.radiometry import parse_radiometry
 
     options = IngestOptions(format=fmt, workers=workers, scheduler=scheduler, keep_going=keep_going,
-                            resume=resume, overwrite=overwrite,
+                            resume=resume, overwrite=overwrite, wait_s=wait_s,
                             topics={"color": color_topic, "depth": depth_topic, "thermal": thermal_topic},
                             thermal_radiometry=None if radiometry is None else parse_radiometry(radiometry))
     with tqdm(total=len(recordings), desc="ingest", unit="trial", disable=None) as bar:

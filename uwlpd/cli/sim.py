@@ -28,16 +28,18 @@ def parse_size(text: str, option: str = "--size") -> tuple[int, int]:
               help="Frame rate the time stamps are made with (renders carry no clock).")
 @click.option("--overwrite", is_flag=True, help="Replace trials already in the dataset.")
 @click.option("--skip-existing", is_flag=True, help="Leave trials already in the dataset alone.")
+@click.option("--wait", "wait_s", type=click.FloatRange(min=0), default=0.0, show_default=True, metavar="SECONDS",
+              help="Wait up to SECONDS for another writer of the dataset to finish (default: fail at once).")
 @handle_errors
 def ingest_sim(render_dirs: tuple[str, ...], output: str, fmt: str | None, fps: float, overwrite: bool,
-               skip_existing: bool) -> None:
+               skip_existing: bool, wait_s: float) -> None:
     """Convert simulated RENDER_DIRS (Blender layout) into sim trials of a dataset."""
     from uwlpd.ingest.sim import SimIngestParams
     from uwlpd.ingest.sim import ingest_sim as run
 
     if overwrite and skip_existing:
         raise UserError("--overwrite and --skip-existing exclude each other")
-    params = SimIngestParams(fps=fps, format=fmt, overwrite=overwrite, skip_existing=skip_existing)
+    params = SimIngestParams(fps=fps, format=fmt, overwrite=overwrite, skip_existing=skip_existing, wait_s=wait_s)
     with tqdm(total=len(render_dirs), desc="ingest-sim", unit="trial", disable=None) as bar:
         report = run(render_dirs, output, params, progress=lambda _t: bar.update())
     click.echo(report.summary())
@@ -55,8 +57,10 @@ def precompute() -> None:
 @click.option("--size", default="400x300", show_default=True,
               help="Working size WIDTHxHEIGHT of the loaders that will read it.")
 @click.option("--overwrite", is_flag=True, help="Recompute flow that is already cached.")
+@click.option("--wait", "wait_s", type=click.FloatRange(min=0), default=0.0, show_default=True, metavar="SECONDS",
+              help="Wait up to SECONDS for another writer of the dataset to finish (default: fail at once).")
 @handle_errors
-def flow(dataset: str, query: str | None, split: str | None, size: str, overwrite: bool) -> None:
+def flow(dataset: str, query: str | None, split: str | None, size: str, overwrite: bool, wait_s: float) -> None:
     """Write cache/flow (T, H, W, 3) float16 sin/cos/magnitude into each trial of DATASET."""
     from uwlpd.loaders.flowcache import precompute_flow
     from uwlpd.loaders.selection import select_trials
@@ -67,7 +71,7 @@ def flow(dataset: str, query: str | None, split: str | None, size: str, overwrit
         total = len(select_trials(ds, None, query, split))
     with tqdm(total=total, desc="flow", unit="trial", disable=None) as bar:
         written = precompute_flow(dataset, query=query, split=split, size=wh, overwrite=overwrite,
-                                  progress=lambda _t: bar.update())
+                                  progress=lambda _t: bar.update(), wait_s=wait_s)
     click.echo(f"{dataset}: cache/flow at {wh[0]}x{wh[1]} written for {len(written)} trial(s), "
                f"{total - len(written)} already current")
 

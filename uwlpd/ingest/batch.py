@@ -10,12 +10,14 @@ from __future__ import annotations
 import multiprocessing
 import os
 import shutil
-import tempfile
 import time
 import traceback
+import uuid
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
+
+import fsspec
 
 from uwlpd.calib.calibrate import load_calibration
 from uwlpd.errors import IngestError, UwlpdError
@@ -26,8 +28,9 @@ from uwlpd.meta.dataset import DatasetInfo
 from uwlpd.meta.radiometry import ThermalRadiometry
 from uwlpd.recordings.base import read_sidecar
 from uwlpd.store import layout
-from uwlpd.store.backend import detect_format
+from uwlpd.store.backend import backend_class, detect_format
 from uwlpd.store.dataset import open_dataset
+from uwlpd.store.lock import acquire_lock
 from uwlpd.store.writer import DatasetWriter
 
 
@@ -82,15 +85,21 @@ class IngestOptions:
     topics: dict[str, str | None] = field(default_factory=dict)
     thermal_radiometry: ThermalRadiometry | None = None
     """Overrides every recording's trial.yaml ``thermal_radiometry`` (``None``: theirs, else centikelvin)."""
+    wait_s: float = 0.0
+    """How long to wait for another writer of the dataset to finish, s (0: fail at once)."""
 
 
 def ingest_one(path: str, dataset_url: str, calibration: CalibrationMeta, params: GroundTruthParams,
                overwrite: bool, topics: dict[str, str | None],
-               radiometry: ThermalRadiometry | None = None) -> TrialOutcome:
-    """Convert one recording and write its trial (runs in a worker)."""
+               radiometry: ThermalRadiometry | None = None, lock_token: str | None = None) -> TrialOutcome:
+    """Convert one recording and write its trial (runs in a worker).
+
+    ``lock_token``: the token of the run's dataset lock, which the worker joins (it never takes
+    the lock itself: the run that started it holds it).
+    """
     start = time.perf_counter()
     try:
-        with DatasetWriter.open(dataset_url) as writer:
+        with DatasetWriter.open(dataset_url, lock_token=lock_token) as writer:
             converted = convert_recording(path, calibration, params, vocabulary=writer.info.vocabulary,
                                           topics=topics, radiometry=radiometry)
             write_start = time.perf_counter()
@@ -129,30 +138,43 @@ def ingest(
     options = options or IngestOptions()
     paths = [os.fspath(p) for p in recordings]
     calibration = load_calibration(calibration_path)
-    meta = calibration.meta
     kind = options.format or detect_format(dataset_url, for_create=True)
-    if kind == "hdf5":
-        return _ingest_via_zarr(paths, calibration_path, dataset_url, options, progress)
+    with acquire_lock(dataset_url, wait_s=options.wait_s) as lock:
+        if kind == "hdf5":
+            return _ingest_via_zarr(paths, calibration_path, dataset_url, options, progress)
+        return _ingest_locked(paths, calibration, dataset_url, kind, options, progress, lock.token)
+
+
+def _ingest_locked(paths: list[str], calibration: Calibration, dataset_url: str, kind: str, options: IngestOptions,
+                   progress: Callable[[TrialOutcome], None] | None, token: str) -> IngestReport:
+    created = not backend_class(kind).exists(dataset_url)
     _prepare(dataset_url, kind, calibration, options)
     todo, report = _plan(paths, dataset_url, options)
-    for outcome in _run(todo, dataset_url, meta, options):
+    for outcome in _run(todo, dataset_url, calibration.meta, options, token):
         report.outcomes.append(outcome)
         if progress is not None:
             progress(outcome)
         if outcome.status == "failed" and not options.keep_going:
             break
     with open_dataset(dataset_url, mode="a") as ds:
+        empty = not ds.trial_ids
         ds.rebuild_catalog()
     if report.failed:
+        if created and empty:
+            _remove_dataset(dataset_url)  # nothing was ingested: leave nothing behind
         error = IngestError(report.summary())
         error.report = report  # type: ignore[attr-defined]
         raise error
     return report
 
 
-def _prepare(url: str, kind: str, calibration: Calibration, options: IngestOptions) -> None:
-    from uwlpd.store.backend import backend_class
+def _remove_dataset(url: str) -> None:
+    fs, path = fsspec.core.url_to_fs(url)
+    if fs.exists(path):
+        fs.rm(path, recursive=True)
 
+
+def _prepare(url: str, kind: str, calibration: Calibration, options: IngestOptions) -> None:
     if not backend_class(kind).exists(url):
         info = options.info or DatasetInfo(name=os.path.splitext(os.path.basename(url.rstrip("/")))[0] or "uwlpd")
         DatasetWriter.create(url, info, format=kind).close()
@@ -181,8 +203,9 @@ def _plan(paths: list[str], url: str, options: IngestOptions) -> tuple[list[str]
     return todo, report
 
 
-def _run(paths: list[str], url: str, meta: CalibrationMeta, options: IngestOptions) -> Iterator[TrialOutcome]:
-    args = (url, meta, options.params, options.overwrite, options.topics, options.thermal_radiometry)
+def _run(paths: list[str], url: str, meta: CalibrationMeta, options: IngestOptions,
+         token: str) -> Iterator[TrialOutcome]:
+    args = (url, meta, options.params, options.overwrite, options.topics, options.thermal_radiometry, token)
     if options.scheduler:
         yield from _run_dask(paths, args, options.scheduler)
     elif options.workers <= 1 or len(paths) <= 1:
@@ -221,7 +244,8 @@ def _ingest_via_zarr(paths: list[str], calibration_path: str, url: str, options:
     """HDF5 takes one writer: convert in parallel into a temporary Zarr store, then copy over."""
     from uwlpd.store.convert import copy_trials
 
-    staging = tempfile.mkdtemp(prefix=".uwlpd-ingest-", dir=os.path.dirname(os.path.abspath(url)) or ".")
+    staging = layout.sibling(url, layout.STAGE_INFIX, uuid.uuid4().hex[:12])
+    os.makedirs(staging)
     stage_url = os.path.join(staging, "stage.zarr")
     try:
         exists = os.path.exists(url)
@@ -243,9 +267,10 @@ def _ingest_via_zarr(paths: list[str], calibration_path: str, url: str, options:
             failure, report = exc, exc.report  # type: ignore[attr-defined]
         report.dataset = url
         report.outcomes += [TrialOutcome(p, _sidecar_id(p), "skipped") for p in paths if p not in todo]
-        writer = DatasetWriter.open(url) if exists else DatasetWriter.create(url, info, format="hdf5")
-        with writer, open_dataset(stage_url) as stage:
-            copy_trials(stage, writer, overwrite=options.overwrite)
+        if exists or report.written:  # an ingest that wrote nothing creates no dataset
+            writer = DatasetWriter.open(url) if exists else DatasetWriter.create(url, info, format="hdf5")
+            with writer, open_dataset(stage_url) as stage:
+                copy_trials(stage, writer, overwrite=options.overwrite)
         if failure is not None:
             raise failure
         return report

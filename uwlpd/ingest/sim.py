@@ -44,6 +44,7 @@ from uwlpd.meta.dataset import DatasetInfo
 from uwlpd.meta.trial import InputDigest, Provenance, Quality, SimTrialMeta, SimVariables
 from uwlpd.store import layout
 from uwlpd.store.backend import backend_class, detect_format
+from uwlpd.store.lock import acquire_lock
 from uwlpd.store.writer import DatasetWriter
 
 CHANNEL_MIN = 128
@@ -67,6 +68,7 @@ class SimIngestParams(BaseModel):
         format: ``zarr`` or ``hdf5``; default from the output's suffix.
         overwrite: replace trials already in the dataset.
         skip_existing: leave trials already in the dataset alone (and say so).
+        wait_s: how long to wait for another writer of the dataset to finish, s (0: fail at once).
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -76,6 +78,7 @@ class SimIngestParams(BaseModel):
     format: str | None = None
     overwrite: bool = False
     skip_existing: bool = False
+    wait_s: float = Field(0.0, ge=0)
 
 
 @dataclass(frozen=True)
@@ -299,7 +302,7 @@ def ingest_sim(
         raise SimIngestError(f"render folders given twice (trial ids must be unique): {', '.join(twice)}")
     url = os.fspath(output)
     report = SimIngestReport(url)
-    with _open_writer(url, p) as writer:
+    with acquire_lock(url, wait_s=p.wait_s), _open_writer(url, p) as writer:
         existing = set(writer.backend.children(layout.TRIALS))
         for folder in folders:
             if folder.trial_id in existing and not p.overwrite:

@@ -129,7 +129,7 @@ class FlowSource:
 def precompute_flow(
     dataset: str | os.PathLike[str], trials: Sequence[str] | None = None, *, query: str | None = None,
     split: str | None = None, size: tuple[int, int] = I.FULL_SIZE, overwrite: bool = False,
-    progress: Callable[[str], None] | None = None,
+    progress: Callable[[str], None] | None = None, wait_s: float = 0.0,
 ) -> list[str]:
     """Write ``cache/flow`` into every selected trial that lacks a current one.
 
@@ -142,12 +142,13 @@ def precompute_flow(
         size: (width, height) the loaders will work at.
         overwrite: recompute a flow that is already current.
         progress: called with each trial id when it is done (written or already current).
+        wait_s: how long to wait for another writer of the dataset (its lock is held throughout), s.
 
     Returns:
         The ids of the trials written.
     """
     written: list[str] = []
-    with open_dataset(dataset, mode="a") as ds:
+    with open_dataset(dataset, mode="a", wait_s=wait_s) as ds:
         for trial_id in select_trials(ds, trials, query, split):
             if overwrite or cached_flow(ds.trial(trial_id), size) is None:
                 _add_flow(ds, trial_id, size)

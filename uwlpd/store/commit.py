@@ -7,10 +7,13 @@ attributes under :data:`~uwlpd.store.layout.COMMIT_ATTR`::
      "attrs_crc32c": crc32c of the canonical JSON of the group's metadata attributes,
      "arrays": {name: {"shape": [...], "dtype": "<u2", "codec": {"cname", "clevel", "shuffle"},
                        ...backend extras (HDF5: "chunks", "stored_bytes")}},
-     "files": {path relative to the group: [size in bytes, crc32c]} (local Zarr; absent elsewhere)}
+     "checksum": "crc32",
+     "files": {path relative to the group: [size in bytes, checksum]} (local Zarr; absent elsewhere)}
+
+The file checksum is CRC-32 (zlib), not crc32c: see :mod:`uwlpd.store.checksum` for why.
 
 ``uwlpd validate`` checks each committed group against its record: every listed file present
-with its size and crc32c, no file that is not listed, the arrays' shapes and dtypes, the
+with its size and checksum, no file that is not listed, the arrays' shapes and dtypes, the
 metadata's crc32c. Readers use the record too: a listed shard that is missing or whose bytes
 differ is a :class:`~uwlpd.errors.CorruptDataError`, never fill values.
 """
@@ -26,10 +29,9 @@ import crc32c
 import numpy as np
 
 from uwlpd.store import layout
+from uwlpd.store.checksum import ALGORITHM, file_checksum
 
 RECORD_VERSION = 1
-READ_BLOCK = 1 << 22
-"""Bytes read at a time while checksumming a file."""
 
 
 def canonical_json(value: Any) -> bytes:
@@ -43,13 +45,8 @@ def attrs_crc(attrs: Mapping[str, Any]) -> int:
 
 
 def file_crc(path: str) -> tuple[int, int]:
-    """``(size, crc32c)`` of a file's bytes."""
-    crc, size = 0, 0
-    with open(path, "rb") as fh:
-        while block := fh.read(READ_BLOCK):
-            crc = crc32c.crc32c(block, crc)
-            size += len(block)
-    return size, int(crc)
+    """``(size, checksum)`` of a file's bytes (:mod:`uwlpd.store.checksum`)."""
+    return file_checksum(path)
 
 
 def array_entry(shape: tuple[int, ...], dtype: Any, codec: layout.Codec, **extra: Any) -> dict[str, Any]:
@@ -59,12 +56,20 @@ def array_entry(shape: tuple[int, ...], dtype: Any, codec: layout.Codec, **extra
 
 
 def make_record(attrs: Mapping[str, Any], arrays: Mapping[str, dict[str, Any]],
-                directory: str | None = None) -> dict[str, Any]:
-    """The record of a group about to be committed; ``directory``: list its files (local Zarr)."""
+                directory: str | None = None, known: Mapping[str, tuple[int, int]] | None = None) -> dict[str, Any]:
+    """The record of a group about to be committed.
+
+    Args:
+        directory: list the group's files (local Zarr). known: ``(size, checksum)`` of files
+            whose bytes the writer checksummed as it wrote them (relative paths); the others are read.
+    """
     record: dict[str, Any] = {"record_version": RECORD_VERSION, "attrs_crc32c": attrs_crc(attrs),
                               "arrays": dict(sorted(arrays.items()))}
     if directory is not None:
-        record["files"] = {rel: list(file_crc(os.path.join(directory, rel))) for rel in group_files(directory)}
+        sums = dict(known or {})
+        record["checksum"] = ALGORITHM
+        record["files"] = {rel: list(sums.get(rel) or file_crc(os.path.join(directory, rel)))
+                           for rel in group_files(directory)}
     return record
 
 
@@ -111,7 +116,7 @@ def check_files(directory: str, record: Mapping[str, Any], where: str, *, crc: b
                             "(truncated or replaced)")
         elif crc and file_crc(path)[1] != stored:
             problems.append(f"{path}: its bytes differ from those {where} was committed with "
-                            f"(crc32c {file_crc(path)[1]:08x}, recorded {stored:08x}; replaced or damaged)")
+                            f"(checksum {file_crc(path)[1]:08x}, recorded {stored:08x}; replaced or damaged)")
     for rel in group_files(directory):
         if rel not in files:
             problems.append(f"{os.path.join(directory, rel)}: not part of {where} as committed (an extra file)")

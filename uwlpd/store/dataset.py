@@ -15,7 +15,6 @@ from uwlpd.errors import (
     CalibrationNotFoundError,
     CorruptDataError,
     LayoutError,
-    MetadataError,
     NoTemperatureError,
     ReadOnlyError,
     TrialNotFoundError,
@@ -282,7 +281,14 @@ class Dataset:
         names = [n for n in self.backend.children(layout.TRIALS) if not layout.is_hidden(n)]
         if self.backend.name == "zarr" and "://" not in self.url:
             return names  # local Zarr: only complete trials are renamed into view
-        return [n for n in names if self._raw_attrs(n).get(layout.COMPLETE_ATTR) is True]
+        return [n for n in names if self._is_complete(n)]
+
+    def _is_complete(self, trial_id: str) -> bool:
+        """Whether a trial is complete; one whose attributes are damaged counts (reading it raises)."""
+        try:
+            return self._raw_attrs(trial_id).get(layout.COMPLETE_ATTR) is True
+        except CorruptDataError:
+            return True
 
     @cached_property
     def trial_id_set(self) -> frozenset[str]:
@@ -303,6 +309,10 @@ class Dataset:
 
     def _trial_attrs(self, trial_id: str) -> dict[str, Any]:
         if trial_id not in self.trial_id_set:
+            if trial_id in self.backend.stray_children(layout.TRIALS):
+                raise CorruptDataError(f"trial {trial_id!r}: its metadata "
+                                       f"{self.backend.metadata_location(layout.trial_path(trial_id))} is missing; "
+                                       "restore the file or re-write the trial")
             raise TrialNotFoundError(f"no trial {trial_id!r} in {self.url}")
         return self._raw_attrs(trial_id)
 
@@ -313,7 +323,9 @@ class Dataset:
             data = drop_unknown(model, data)
         meta = parse_trial_meta(data, self.info.vocabulary)
         if meta.trial_id != trial_id:
-            raise MetadataError(f"trial {trial_id!r}: its attrs say trial_id {meta.trial_id!r}")
+            raise CorruptDataError(f"trial {trial_id!r}: its metadata "
+                                   f"({self.backend.metadata_location(layout.trial_path(trial_id))}) says trial_id "
+                                   f"{meta.trial_id!r}: the file was replaced or moved")
         return meta
 
     def trial(self, trial_id: str) -> Trial:

@@ -15,6 +15,7 @@ while a writer runs, these are its work in progress.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import shutil
@@ -55,10 +56,8 @@ def remove_leftovers(url: str) -> list[str]:
         if os.path.isdir(path) and not os.path.islink(path):
             shutil.rmtree(path, ignore_errors=True)
         else:
-            try:
+            with contextlib.suppress(FileNotFoundError):
                 os.remove(path)
-            except FileNotFoundError:
-                pass
     return removed
 
 

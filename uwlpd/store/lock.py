@@ -21,6 +21,7 @@ the single-writer rule is the user's to keep there (docs/reliability.md).
 
 from __future__ import annotations
 
+import contextlib
 import datetime as dt
 import fcntl
 import json
@@ -89,10 +90,8 @@ class DatasetLock:
             if held.count > 0:
                 return
             del _held[self.path]
-            try:
+            with contextlib.suppress(FileNotFoundError):
                 os.unlink(self.path)  # before unlocking: a waiter that locked the old file retries
-            except FileNotFoundError:
-                pass
             os.close(held.fd)
 
     def __enter__(self) -> DatasetLock:

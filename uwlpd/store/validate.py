@@ -186,10 +186,19 @@ def _check_catalog(ds: Dataset, report: Report, metas: dict[str, AnyMeta]) -> No
     except UwlpdError as exc:
         report.problems.append(str(exc))
         return
-    if rows is None or sorted(str(r.get("trial_id")) for r in rows) != ds.trial_ids:
+    checked = layout.CATALOG_CRC_ATTR in attrs
+    if rows is None and ds.format_version >= (1, 3):
+        report.problems.append(f"{where}: the catalog is missing or unreadable; rebuild it (open the dataset for "
+                               "writing and call rebuild_catalog())")
+        return
+    ids = {str(r.get("trial_id")) for r in rows or []}
+    extra = sorted(ids - set(ds.trial_ids))
+    if extra and checked:  # writers never leave rows of trials that are not there, crashed or not
+        report.problems.append(f"{where}: the catalog lists trial(s) the dataset does not hold: {', '.join(extra)} "
+                               "(replaced or edited); rebuild it")
+    elif rows is None or sorted(ids) != ds.trial_ids:
         report.warnings.append("catalog is missing or stale; it is rebuilt on open")
     by_id = {str(r.get("trial_id")): r for r in rows or []}
-    checked = layout.CATALOG_CRC_ATTR in attrs
     for tid, meta in sorted(metas.items()):
         row, expected = by_id.get(tid), flatten_meta(meta)
         if row is None:

@@ -18,7 +18,9 @@ import zarr
 
 from uwlpd.errors import CorruptDataError
 from uwlpd.store.backend import JSONDict
+from uwlpd.store.checksum import file_checksum
 from uwlpd.store.zarr_direct import ShardLayout, read_frames, shard_layout
+
 
 def frame_selection(key: Any, shape: tuple[int, ...]) -> tuple[range, tuple[Any, ...], bool] | None:
     """Split an indexing key into frames (axis 0) and the indexing of each frame.
@@ -69,6 +71,25 @@ def _basic_rest(rest: tuple[Any, ...], ndim: int) -> bool:
         elif isinstance(k, (bool, np.bool_)) or not isinstance(k, (int, np.integer)):
             return False
     return ellipses <= 1 and len(rest) - ellipses <= ndim
+
+
+SMALL_FILE_BYTES = 1 << 20
+"""Committed files read through zarr up to this size have their checksum checked on first read."""
+_small_ok: set[tuple[str, int, int, int]] = set()
+
+
+def _verified_small(path: str, checksum: int) -> bool:
+    """Whether a small committed file's checksum matches (once per file version and process)."""
+    st = os.stat(path)
+    key = (path, st.st_ino, st.st_mtime_ns, st.st_size)
+    if key in _small_ok:
+        return True
+    if file_checksum(path)[1] != checksum:
+        return False
+    if len(_small_ok) > 1 << 16:
+        _small_ok.clear()
+    _small_ok.add(key)
+    return True
 
 
 class ZarrArray:
@@ -140,7 +161,7 @@ class ZarrArray:
         """Committed files that are missing or of another size (zarr would read fill values)."""
         if self._directory is None:
             return
-        for rel, (size, _crc) in self._committed.items():
+        for rel, (size, checksum) in self._committed.items():
             path = os.path.join(self._directory, rel)
             try:
                 actual = os.path.getsize(path)
@@ -150,5 +171,8 @@ class ZarrArray:
             if actual != size:
                 raise CorruptDataError(f"{path} has {actual} bytes, but its trial was committed with {size}; "
                                        "restore the file or re-write the trial")
+            if size <= SMALL_FILE_BYTES and not _verified_small(path, checksum):
+                raise CorruptDataError(f"{path} differs from the file its trial was committed with (replaced or "
+                                       "damaged); restore the file or re-write the trial")
 
 

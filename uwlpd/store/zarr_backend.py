@@ -42,7 +42,7 @@ from uwlpd.store.layout import (
     ArraySpec,
     Codec,
 )
-from uwlpd.store.zarr_array import ZarrArray, frame_selection
+from uwlpd.store.zarr_array import ZarrArray
 from uwlpd.store.zarr_direct import ShardLayout, shard_layout, write_shard
 
 numcodecs.blosc.use_threads = False
@@ -126,10 +126,13 @@ class ShardedArrayWriter:
     assignment waits for the pool and goes through zarr.
     """
 
-    def __init__(self, array: zarr.Array[Any], layout: ShardLayout, pool: ShardPool) -> None:
+    def __init__(self, array: zarr.Array[Any], layout: ShardLayout, pool: ShardPool,
+                 sums: dict[str, tuple[int, int]] | None = None, name: str = "") -> None:
         self._array = array
         self._layout = layout
         self._pool = pool
+        self._sums = sums if sums is not None else {}
+        self._name = name
 
     @property
     def shape(self) -> tuple[int, ...]:
@@ -148,10 +151,18 @@ class ShardedArrayWriter:
         shard = self._whole_shard(key, value)
         if shard is None:
             self._pool.wait()
+            for rel in [r for r in self._sums if r.startswith(f"{self._name}/")]:
+                del self._sums[rel]  # zarr may rewrite shards written here: read them at commit
             self._array[key] = value
             return
-        layout, block = self._layout, value
-        self._pool.submit(lambda: write_shard(layout, shard, block))
+        layout, block, sums, rel = self._layout, value, self._sums, f"{self._name}/{self._layout.chunk_key(shard)}"
+
+        def task() -> None:
+            result = write_shard(layout, shard, block)
+            if isinstance(result, tuple):
+                sums[rel] = result
+
+        self._pool.submit(task)
 
     def _whole_shard(self, key: Any, value: Any) -> int | None:
         if not isinstance(key, slice) or key.step not in (None, 1) or not isinstance(value, np.ndarray):
@@ -184,6 +195,7 @@ class ZarrGroupWriter(GroupWriter):
         )
         self._pool: ShardPool | None = None
         self._entries: dict[str, dict[str, Any]] = {}
+        self._sums: dict[str, tuple[int, int]] = {}
 
     def create_array(self, spec: ArraySpec, shape: tuple[int, ...], attrs: JSONDict) -> Any:
         dims = [_DIM_NAMES.get(d, str(d)) for d in spec.dims]
@@ -205,7 +217,7 @@ class ZarrGroupWriter(GroupWriter):
             return array
         if self._pool is None:
             self._pool = ShardPool(worker_count())
-        return ShardedArrayWriter(array, layout, self._pool)
+        return ShardedArrayWriter(array, layout, self._pool, self._sums, spec.name)
 
     def commit(self, attrs: JSONDict) -> None:
         if self._pool is not None:
@@ -213,7 +225,7 @@ class ZarrGroupWriter(GroupWriter):
             self._pool.shutdown()
             self._pool = None
         directory = os.path.join(self._backend.root_dir, self._path) if self._local else None
-        record = records.make_record(attrs, self._entries, directory)
+        record = records.make_record(attrs, self._entries, directory, self._sums)
         self._group.attrs.put({**attrs, COMPLETE_ATTR: True, COMMIT_ATTR: record})  # the commit record, last
         if self._local:
             self._move_into_place()

@@ -26,12 +26,10 @@ from __future__ import annotations
 import os
 import sys
 import threading
-from collections.abc import Callable
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-import crc32c
 import google_crc32c
 import numpy as np
 import zarr
@@ -43,6 +41,7 @@ from zarr.codecs import (
 from zarr.storage import LocalStore
 
 from uwlpd.errors import CorruptDataError
+from uwlpd.store.checksum import buffers_checksum, fd_checksum
 from uwlpd.store.zarr_chunks import CRC_NBYTES, StoredChunks, little_bytes, stored_chunks
 
 EMPTY = 2**64 - 1
@@ -70,9 +69,9 @@ class ShardLayout:
         chunk_frames: frames per inner chunk.
         codec: how one inner chunk is stored (compressor, checksum).
         chunk_key: shard number -> key of its file relative to ``directory`` (``c/3/0/0``).
-        committed: shard number -> ``(size, crc32c)`` of its file as the trial's commit record
+        committed: shard number -> ``(size, checksum)`` of its file as the trial's commit record
             lists it (empty: no record). A listed shard that is missing, or whose size or
-            crc32c differ, is damaged; the crc32c is checked once per file version and process.
+            checksum differ, is damaged; the checksum is checked once per file version and process.
     """
 
     directory: str
@@ -180,7 +179,7 @@ def clear_index_cache() -> None:
 
 
 def verify_committed(layout: ShardLayout, shard: int, fd: int, path: str) -> None:
-    """Check an open shard file against the commit record (size always; crc32c once per version).
+    """Check an open shard file against the commit record (size always; checksum once per version).
 
     Raises:
         CorruptDataError: the file differs from the one the trial was committed with.
@@ -196,15 +195,9 @@ def verify_committed(layout: ShardLayout, shard: int, fd: int, path: str) -> Non
     key = (path, st.st_ino, st.st_mtime_ns, st.st_size)
     if key in _verified:
         return
-    computed, offset = 0, 0
-    while offset < size:
-        block = os.pread(fd, min(1 << 24, size - offset), offset)
-        if not block:
-            break
-        computed = crc32c.crc32c(block, computed)
-        offset += len(block)
+    computed = fd_checksum(fd, size)
     if computed != crc:
-        raise _corrupt(path, f"its crc32c {computed:08x} is not the {crc:08x} the trial was committed with "
+        raise _corrupt(path, f"its checksum {computed:08x} is not the {crc:08x} the trial was committed with "
                              "(replaced or damaged)")
     with _index_lock:
         if len(_verified) >= VERIFIED_CACHE_SIZE:
@@ -411,20 +404,25 @@ def encode_shard(layout: ShardLayout, block: np.ndarray) -> list[Any]:
     return parts
 
 
-def write_shard(layout: ShardLayout, shard: int, block: np.ndarray) -> None:
+def write_shard(layout: ShardLayout, shard: int, block: np.ndarray) -> tuple[int, int]:
     """Encode ``block`` (see :func:`encode_shard`) and write it as shard number ``shard``.
 
     The file is written in place: callers make it visible atomically by writing into a
     directory that is renamed into view when complete.
+
+    Returns:
+        ``(size, checksum)`` of the file written (:func:`uwlpd.store.commit.buffers_checksum`).
     """
     parts = encode_shard(layout, block)
     path = layout.shard_path(shard)
     os.makedirs(os.path.dirname(path), exist_ok=True)
+    views = [memoryview(p).cast("B") for p in parts]
     fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o666)
     try:
-        _write_all(fd, [memoryview(p).cast("B") for p in parts])
+        _write_all(fd, list(views))
     finally:
         os.close(fd)
+    return buffers_checksum(views)
 
 
 def _write_all(fd: int, views: list[memoryview]) -> None:

@@ -1,0 +1,51 @@
+"""File checksums of commit records: CRC-32 (zlib's polynomial) over a file's bytes.
+
+Not crc32c, on purpose: every chunk and shard index uwlpd writes ends with the crc32c of the
+bytes before it, and the crc32c of any message followed by its own crc32c is one constant
+(``0x48674bc7``, the CRC's residue), so the crc32c of such a file depends on its chunk sizes
+only, not on its contents. A CRC with another polynomial has no such blind spot.
+"""
+
+from __future__ import annotations
+
+import os
+import zlib
+from collections.abc import Iterable
+from typing import Any
+
+ALGORITHM = "crc32"
+"""Name recorded with the checksums (``zlib.crc32``, CRC-32/ISO-HDLC)."""
+READ_BLOCK = 1 << 22
+"""Bytes read at a time."""
+
+
+def buffers_checksum(buffers: Iterable[Any]) -> tuple[int, int]:
+    """``(size, checksum)`` of the bytes of ``buffers`` written one after another."""
+    crc, size = 0, 0
+    for buffer in buffers:
+        view = memoryview(buffer).cast("B")
+        crc = zlib.crc32(view, crc)
+        size += view.nbytes
+    return size, crc
+
+
+def file_checksum(path: str) -> tuple[int, int]:
+    """``(size, checksum)`` of a file."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        size = os.fstat(fd).st_size
+        return size, fd_checksum(fd, size)
+    finally:
+        os.close(fd)
+
+
+def fd_checksum(fd: int, size: int) -> int:
+    """Checksum of the first ``size`` bytes of an open file."""
+    crc, offset = 0, 0
+    while offset < size:
+        block = os.pread(fd, min(READ_BLOCK, size - offset), offset)
+        if not block:
+            break
+        crc = zlib.crc32(block, crc)
+        offset += len(block)
+    return crc
