@@ -7,7 +7,8 @@ A local dataset's leftovers are, all hidden:
 - ``*.<hex>.partial`` files that zarr-python writes and renames into place, in the root,
   ``trials/``, ``calibrations/`` and ``catalog/``;
 - beside the dataset: ``.<name>.partial-*`` (a new dataset being converted, an HDF5 writing
-  session) and ``.<name>.stage-*`` (the Zarr staging of an HDF5 ingest).
+  session) and ``.<name>.stage-*`` (the Zarr staging of an HDF5 ingest), and the lock files
+  of those (``..<name>.partial-*.uwlpd-lock``).
 
 Only the writer that holds the dataset's lock (:mod:`uwlpd.store.lock`) may remove them:
 while a writer runs, these are its work in progress.
@@ -63,7 +64,8 @@ def remove_leftovers(url: str) -> list[str]:
 
 def _siblings(path: str) -> list[str]:
     directory, base = os.path.split(path)
-    prefixes = tuple(f".{base}{infix}" for infix in (layout.PARTIAL_PREFIX, layout.STAGE_INFIX))
+    prefixes = tuple(f"{dot}.{base}{infix}" for infix in (layout.PARTIAL_PREFIX, layout.STAGE_INFIX)
+                     for dot in ("", "."))  # "..<name>.partial-*": the lock file of a staged new dataset
     return [os.path.join(directory, n) for n in _names(directory) if n.startswith(prefixes)]
 
 
