@@ -76,7 +76,8 @@ def test_validate_exit_codes(ds: Path) -> None:
     assert code == 0 and "is valid: 3 trials" in out
     del zarr.open_group(ds, mode="r+")["trials/r1/depth"]
     code, _, err = run("validate", str(ds))
-    assert code == 1 and "required array 'depth' is missing" in err and "1 problem(s)" in err
+    assert code == 1 and "array(s) 'depth' were committed but are missing" in err and "3 problem(s)" in err
+    assert f"{ds}/trials/r1/depth/zarr.json: missing" in err and f"{ds}/trials/r1/depth/c/0/0/0: missing" in err
 
 
 def test_convert(ds: Path, tmp_path: Path) -> None:

@@ -139,8 +139,7 @@ def check_record(record: Mapping[str, Any], attrs: Mapping[str, Any], arrays: Ma
     for name, entry in sorted(listed.items()):
         array = arrays.get(name)
         if array is None:
-            problems.append(f"{where}: array {name!r} was committed but is missing ({metadata})")
-            continue
+            continue  # reported by whoever opens the group (Dataset.trial, the calibration checks)
         shape = [int(s) for s in array.shape]
         dtype = np.dtype(array.dtype).str
         if entry.get("shape") != shape or entry.get("dtype") != dtype:
