@@ -26,8 +26,8 @@ from __future__ import annotations
 import os
 import sys
 import threading
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 from typing import Any
 
 import google_crc32c
@@ -41,6 +41,7 @@ from zarr.codecs import (
 from zarr.storage import LocalStore
 
 from uwlpd.errors import CorruptDataError
+from uwlpd.store.checksum import buffers_checksum, fd_checksum
 from uwlpd.store.zarr_chunks import CRC_NBYTES, StoredChunks, little_bytes, stored_chunks
 
 EMPTY = 2**64 - 1
@@ -68,6 +69,9 @@ class ShardLayout:
         chunk_frames: frames per inner chunk.
         codec: how one inner chunk is stored (compressor, checksum).
         chunk_key: shard number -> key of its file relative to ``directory`` (``c/3/0/0``).
+        committed: shard number -> ``(size, checksum)`` of its file as the trial's commit record
+            lists it (empty: no record). A listed shard that is missing, or whose size or
+            checksum differ, is damaged; the checksum is checked once per file version and process.
     """
 
     directory: str
@@ -78,6 +82,7 @@ class ShardLayout:
     chunk_frames: int
     codec: StoredChunks
     chunk_key: Callable[[int], str]
+    committed: Mapping[int, tuple[int, int]] = field(default_factory=dict, compare=False)
 
     @property
     def chunk_shape(self) -> tuple[int, ...]:
@@ -160,6 +165,9 @@ def _plain_index(sharding: ShardingCodec) -> bool:
 
 _index_cache: dict[tuple[str, int, int, int], list[tuple[int, int] | None]] = {}
 _index_lock = threading.Lock()
+_verified: set[tuple[str, int, int, int]] = set()
+VERIFIED_CACHE_SIZE = 1 << 20
+"""Shard file versions whose crc32c was checked against a commit record, kept per process."""
 _scratch = threading.local()
 
 
@@ -167,6 +175,34 @@ def clear_index_cache() -> None:
     """Forget every cached shard index."""
     with _index_lock:
         _index_cache.clear()
+        _verified.clear()
+
+
+def verify_committed(layout: ShardLayout, shard: int, fd: int, path: str) -> None:
+    """Check an open shard file against the commit record (size always; checksum once per version).
+
+    Raises:
+        CorruptDataError: the file differs from the one the trial was committed with.
+    """
+    entry = layout.committed.get(shard)
+    if entry is None:
+        return
+    size, crc = entry
+    st = os.fstat(fd)
+    if st.st_size != size:
+        raise _corrupt(path, f"it has {st.st_size} bytes, but the trial was committed with {size} (truncated or "
+                             "replaced)")
+    key = (path, st.st_ino, st.st_mtime_ns, st.st_size)
+    if key in _verified:
+        return
+    computed = fd_checksum(fd, size)
+    if computed != crc:
+        raise _corrupt(path, f"its checksum {computed:08x} is not the {crc:08x} the trial was committed with "
+                             "(replaced or damaged)")
+    with _index_lock:
+        if len(_verified) >= VERIFIED_CACHE_SIZE:
+            _verified.clear()
+        _verified.add(key)
 
 
 def _corrupt(path: str, what: str) -> CorruptDataError:
@@ -251,9 +287,12 @@ def _read_from_shard(layout: ShardLayout, shard: int, frames: range, out: np.nda
     try:
         fd = os.open(path, os.O_RDONLY)
     except FileNotFoundError:
+        if shard in layout.committed:
+            raise _corrupt(path, "the file is missing, but the trial was committed with it") from None
         out[...] = layout.fill_value
         return
     try:
+        verify_committed(layout, shard, fd, path)
         index = shard_index(layout, fd, path)
         first = shard * layout.shard_frames
         rows = [divmod(f - first, layout.chunk_frames) for f in frames]
@@ -365,20 +404,25 @@ def encode_shard(layout: ShardLayout, block: np.ndarray) -> list[Any]:
     return parts
 
 
-def write_shard(layout: ShardLayout, shard: int, block: np.ndarray) -> None:
+def write_shard(layout: ShardLayout, shard: int, block: np.ndarray) -> tuple[int, int]:
     """Encode ``block`` (see :func:`encode_shard`) and write it as shard number ``shard``.
 
     The file is written in place: callers make it visible atomically by writing into a
     directory that is renamed into view when complete.
+
+    Returns:
+        ``(size, checksum)`` of the file written (:func:`uwlpd.store.commit.buffers_checksum`).
     """
     parts = encode_shard(layout, block)
     path = layout.shard_path(shard)
     os.makedirs(os.path.dirname(path), exist_ok=True)
+    views = [memoryview(p).cast("B") for p in parts]
     fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o666)
     try:
-        _write_all(fd, [memoryview(p).cast("B") for p in parts])
+        _write_all(fd, list(views))
     finally:
         os.close(fd)
+    return buffers_checksum(views)
 
 
 def _write_all(fd: int, views: list[memoryview]) -> None:
