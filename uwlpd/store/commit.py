@@ -118,7 +118,7 @@ def check_files(directory: str, record: Mapping[str, Any], where: str, *, crc: b
             problems.append(f"{path}: its bytes differ from those {where} was committed with "
                             f"(checksum {file_crc(path)[1]:08x}, recorded {stored:08x}; replaced or damaged)")
     for rel in group_files(directory):
-        if rel not in files:
+        if rel not in files and not rel.endswith(layout.ZARR_TEMP_SUFFIX):  # an interrupted write: a leftover
             problems.append(f"{os.path.join(directory, rel)}: not part of {where} as committed (an extra file)")
     return problems
 

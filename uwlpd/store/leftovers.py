@@ -43,6 +43,9 @@ def find_leftovers(url: str) -> list[str]:
         for directory in _FILE_DIRS:
             found += [p for p in _entries(os.path.join(path, directory))
                       if os.path.isfile(p) and _ZARR_TEMP.search(os.path.basename(p))]
+        for group in _GROUP_DIRS:  # inside committed groups, any file zarr never renamed into place
+            for entry in _entries(os.path.join(path, group)):
+                found += _partial_files(entry)
     return sorted(set(found))
 
 
@@ -60,6 +63,13 @@ def remove_leftovers(url: str) -> list[str]:
             with contextlib.suppress(FileNotFoundError):
                 os.remove(path)
     return removed
+
+
+def _partial_files(group: str) -> list[str]:
+    if not os.path.isdir(group) or os.path.basename(group).startswith("."):
+        return []
+    return [os.path.join(root, name) for root, _, names in os.walk(group) for name in names
+            if name.endswith(layout.ZARR_TEMP_SUFFIX)]
 
 
 def _siblings(path: str) -> list[str]:
