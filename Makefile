@@ -24,6 +24,7 @@ test: $(STAMP)
 
 lint: $(STAMP)
 	$(BIN)/ruff check uwlpd tests tools
+	$(BIN)/lint-imports --config pyproject.toml --no-cache
 
 typecheck: $(STAMP)
 	$(BIN)/mypy

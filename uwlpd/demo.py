@@ -9,13 +9,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from uwlpd.calib.calibrate import calibrate_path, save_calibration
-from uwlpd.calib.overlay import write_pictures
 from uwlpd.ingest.batch import IngestOptions, IngestReport, TrialOutcome, ingest
 from uwlpd.meta.dataset import DatasetInfo
-from uwlpd.show import trial_panel, write_png
 from uwlpd.store.dataset import open_dataset
 from uwlpd.synth.calibration import BoardRecordingParams, write_calibration_recording
 from uwlpd.synth.robot import random_trial_params, write_robot_trial
+from uwlpd.viz.calibration import write_pictures
+from uwlpd.viz.trial import write_trial_frame
 
 DEMO_QUERY = 'source == "mug" or fill >= 60'
 
@@ -75,9 +75,7 @@ def run_demo(
         images = [overlay]
         for tid in matches[:2]:
             trial = ds.trials[tid]
-            path = str(root / "images" / f"{tid}.png")
-            write_png(path, trial_panel(ds, trial, len(trial) * 3 // 4))
-            images.append(path)
+            images.append(write_trial_frame(ds, trial, len(trial) * 3 // 4, root / "images" / f"{tid}.png"))
     return DemoResult(os.fspath(root), dataset, calib, report, DEMO_QUERY, matches, images)
 
 

@@ -322,6 +322,17 @@ class EvaluationError(UwlpdError, ValueError):
     """An evaluation cannot be computed: bad thresholds, slack or run directory."""
 
 
+# --- pictures ---------------------------------------------------------------------------
+
+
+class FrameIndexError(UwlpdError, IndexError):
+    """A frame index outside a trial's ``-T..T-1``; the message names the trial and its length."""
+
+
+class ImageWriteError(UwlpdError, OSError):
+    """A picture could not be written; the message names the file."""
+
+
 # --- calibration and ground truth -------------------------------------------------------
 
 

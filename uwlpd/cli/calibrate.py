@@ -51,9 +51,9 @@ def calibrate(source: str, output: str, board: str, max_rmse: float, min_frames:
     """Fit the thermal-to-color map from a board recording or a folder of image pairs."""
     from uwlpd.calib.calibrate import CalibrationParams, calibrate_path, save_calibration
     from uwlpd.calib.lens import read_camera_yaml
-    from uwlpd.calib.overlay import write_pictures, write_sheet
     from uwlpd.errors import CalibrationError, CalibrationWarning, UwlpdError
     from uwlpd.meta.calibration import BoardSpec
+    from uwlpd.viz.calibration import write_pictures, write_sheet
 
     try:
         cols, rows = (int(v) for v in board.lower().split("x"))

@@ -61,21 +61,18 @@ def ingest(recordings: tuple[str, ...], calibration: str, output: str, fmt: str 
 @click.command("show")
 @click.argument("dataset")
 @click.argument("trial_id")
-@click.option("--frame", type=int, default=-1, show_default=True, help="Frame index (negative: from the end).")
+@click.option("--frame", type=int, default=-1, show_default=True,
+              help="Frame index, 0..T-1 (negative: from the end, -T..-1).")
 @click.option("-o", "--output", default=None, type=click.Path(dir_okay=False),
               help="PNG to write (default <trial>-<frame>.png).")
 @handle_errors
 def show(dataset: str, trial_id: str, frame: int, output: str | None) -> None:
     """Write a PNG of one frame: color with the liquid mask, depth, registered thermal."""
-    from uwlpd.show import trial_panel, write_png
     from uwlpd.store.dataset import open_dataset
+    from uwlpd.viz.trial import write_trial_frame
 
     with open_dataset(dataset) as ds:
-        trial = ds.trials[trial_id]
-        index = frame % len(trial)
-        image = trial_panel(ds, trial, index)
-    path = output or f"{trial_id}-{index:04d}.png"
-    write_png(path, image)
+        path = write_trial_frame(ds, ds.trials[trial_id], frame, output)
     click.echo(f"wrote {path}")
 
 

@@ -215,7 +215,8 @@ def sim(out: Path, renders: int, frames: int, size: str, seed: int, overwrite: b
 @handle_errors
 def preview(out: Path, seed: int, index: int, frames: int, phenomena: tuple[str, ...]) -> None:
     """Write a PNG contact sheet (color, depth, thermal, true liquid) of one synthetic trial."""
-    from uwlpd.synth import random_trial_params, write_contact_sheet
+    from uwlpd.synth import random_trial_params
+    from uwlpd.viz.synth import write_contact_sheet
 
     ph = _phenomena(phenomena, False)
     params = _validated(lambda: random_trial_params(index, seed, frames=frames, phenomena=ph))

@@ -1,10 +1,9 @@
-"""Evaluation: precision–recall with slack (linear time), AUC, plots and CSV.
+"""Evaluation: precision–recall with slack (linear time), AUC and CSV.
 
-Pure numpy and OpenCV; torch is not needed here.
+Pure numpy and OpenCV; torch is not needed here. PR plots are pictures: :mod:`uwlpd.viz.pr`.
 """
 
 from uwlpd.evaluation.auc import pr_auc
-from uwlpd.evaluation.plots import plot_pr_curves, render_pr_image, write_pr_csv
 from uwlpd.evaluation.pr import (
     DEFAULT_SLACKS_PX,
     PRCounts,
@@ -15,9 +14,9 @@ from uwlpd.evaluation.pr import (
     precision_recall_curves,
     threshold_codes,
 )
+from uwlpd.evaluation.table import write_pr_csv
 
 __all__ = [
-    "DEFAULT_SLACKS_PX", "PRCounts", "PRCurve", "default_thresholds", "plot_pr_curves", "pr_auc",
-    "precision_recall", "precision_recall_bruteforce", "precision_recall_curves", "render_pr_image",
-    "threshold_codes", "write_pr_csv",
+    "DEFAULT_SLACKS_PX", "PRCounts", "PRCurve", "default_thresholds", "pr_auc", "precision_recall",
+    "precision_recall_bruteforce", "precision_recall_curves", "threshold_codes", "write_pr_csv",
 ]

@@ -4,12 +4,12 @@ The generator renders simple shapes (a towel-covered table, a tilting source, an
 fills up, a falling stream of hot liquid, a person, a hand) with vectorised ray casting from two
 cameras: the RGB-D color camera and a thermal camera a few centimetres away with its own field of
 view and resolution. It writes recordings in the formats labs have (ROS 2 MCAP, ROS 1 bag, folder
-of frames) with a ``trial.yaml`` sidecar, and its truth beside them in ``truth.npz``.
+of frames) with a ``trial.yaml`` sidecar, and its truth beside them in ``truth.npz``. Contact
+sheets of a trial are pictures: :mod:`uwlpd.viz.synth`.
 """
 
 from uwlpd.synth.calibration import BoardRecordingParams, write_calibration_recording
 from uwlpd.synth.camera import Camera, Rig, make_rig
-from uwlpd.synth.preview import contact_sheet, write_contact_sheet
 from uwlpd.synth.robot import (
     ClockParams,
     RobotTrialParams,
@@ -45,7 +45,6 @@ __all__ = [
     "Topics",
     "TrialRenderer",
     "Truth",
-    "contact_sheet",
     "load_truth",
     "make_rig",
     "parse_render_folder_name",
@@ -54,7 +53,6 @@ __all__ = [
     "render_folder_name",
     "save_truth",
     "write_calibration_recording",
-    "write_contact_sheet",
     "write_robot_trial",
     "write_sim_render",
 ]

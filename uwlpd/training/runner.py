@@ -28,11 +28,12 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from uwlpd.errors import EvaluationError
 from uwlpd.evaluation import DEFAULT_SLACKS_PX, PRCounts, PRCurve, default_thresholds, pr_auc
-from uwlpd.evaluation.plots import plot_pr_curves, write_pr_csv
+from uwlpd.evaluation.table import write_pr_csv
 from uwlpd.loaders.selection import select_trials
 from uwlpd.store.dataset import open_dataset
 from uwlpd.training.config import DataSelection
 from uwlpd.training.predict import Predictor, load_predictor
+from uwlpd.viz.pr import plot_pr_curves
 
 
 class EvalParams(BaseModel):

@@ -11,6 +11,7 @@ from numpy.typing import NDArray
 from uwlpd.errors import SynthError
 from uwlpd.synth.robot import RobotTrialParams, TrialRenderer
 from uwlpd.synth.sensors import counts_to_celsius
+from uwlpd.viz.images import write_png
 
 U8 = NDArray[np.uint8]
 COLUMNS = ("color", "depth", "thermal", "true liquid")
@@ -78,12 +79,16 @@ def contact_sheet(params: RobotTrialParams, frame_indices: list[int], width_px: 
 
 
 def write_contact_sheet(path: Path, params: RobotTrialParams, frame_indices: list[int] | None = None) -> Path:
-    """Write :func:`contact_sheet` as a PNG; default frames spread over the trial."""
+    """Write :func:`contact_sheet` as a PNG; default frames spread over the trial.
+
+    Raises:
+        SynthError: a frame is outside the trial, or every chosen frame was dropped.
+        ImageWriteError: the PNG could not be written.
+    """
     if frame_indices is None:
         n = params.frames
         frame_indices = [int(n * f) for f in (0.05, 0.3, 0.5, 0.8)]
     sheet = contact_sheet(params, frame_indices)
     path.parent.mkdir(parents=True, exist_ok=True)
-    if not cv2.imwrite(str(path), sheet[..., ::-1], [cv2.IMWRITE_PNG_COMPRESSION, 9]):
-        raise SynthError(f"could not write {path}")
+    write_png(path, sheet)
     return path

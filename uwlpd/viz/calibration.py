@@ -13,7 +13,7 @@ from uwlpd.calib.register import register
 from uwlpd.calib.sources import BoardFrame, board_frames
 from uwlpd.meta.calibration import Calibration, CalibrationReport
 from uwlpd.meta.geometry import ThermalMap
-from uwlpd.show import write_png
+from uwlpd.viz.images import write_png
 
 OVERLAY_MAX_PX = 2048
 """Longer side of the overlay PNG at most, px (larger color images are shrunk)."""
