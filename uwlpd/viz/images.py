@@ -125,14 +125,20 @@ def label(image: np.ndarray, text: str) -> np.ndarray:
     return np.asarray(out * (1.0 - alpha) + 255.0 * alpha, np.uint8)
 
 
-def write_png(path: str | os.PathLike[str], rgb: np.ndarray) -> None:
+def write_png(path: str | os.PathLike[str], rgb: np.ndarray, *, compression: int | None = None) -> None:
     """Write an (H, W, 3) uint8 RGB image as PNG.
+
+    Args:
+        path: the ``.png`` to write.
+        rgb: the image.
+        compression: zlib level 0-9 (9: smallest, slowest); default OpenCV's (fast).
 
     Raises:
         ImageWriteError: OpenCV could not write the file (missing folder, not writable).
     """
     try:
-        ok = cv2.imwrite(os.fspath(path), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_PNG_COMPRESSION, 6])
+        flags = [] if compression is None else [cv2.IMWRITE_PNG_COMPRESSION, compression]
+        ok = cv2.imwrite(os.fspath(path), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), flags)
     except cv2.error as exc:
         raise ImageWriteError(f"{os.fspath(path)}: could not write the image ({exc})") from exc
     if not ok:

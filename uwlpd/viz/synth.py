@@ -90,5 +90,5 @@ def write_contact_sheet(path: Path, params: RobotTrialParams, frame_indices: lis
         frame_indices = [int(n * f) for f in (0.05, 0.3, 0.5, 0.8)]
     sheet = contact_sheet(params, frame_indices)
     path.parent.mkdir(parents=True, exist_ok=True)
-    write_png(path, sheet)
+    write_png(path, sheet, compression=9)  # docs/images holds one: small beats fast
     return path
