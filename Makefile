@@ -24,7 +24,7 @@ test: $(STAMP)
 
 lint: $(STAMP)
 	$(BIN)/ruff check uwlpd tests tools
-	$(BIN)/lint-imports --config pyproject.toml --no-cache
+	$(BIN)/lint-imports pyproject.toml --no-cache --no-logo
 
 typecheck: $(STAMP)
 	$(BIN)/mypy
