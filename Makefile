@@ -24,6 +24,7 @@ test: $(STAMP)
 
 lint: $(STAMP)
 	$(BIN)/ruff check uwlpd tests tools
+	$(BIN)/lint-imports pyproject.toml --no-cache --no-logo
 
 typecheck: $(STAMP)
 	$(BIN)/mypy
