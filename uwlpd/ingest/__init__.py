@@ -1,0 +1,1 @@
+"""Batch ingest: recordings and simulated renders into a dataset, in local processes or on Dask."""
