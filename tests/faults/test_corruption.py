@@ -72,7 +72,7 @@ def damage(dataset: Path, rel: str, how: str) -> None:
 def small(tmp_path: Path) -> Path:
     path = tmp_path / "ds.zarr"
     make_dataset(path, 2)
-    with uwlpd.open_dataset(path, mode="a") as ds:
+    with uwlpd.DatasetWriter.open(path) as ds:
         for cid, seed in (("cal", 0), ("cal2", 1)):
             points = np.random.default_rng(seed).random((6, 2)).astype(np.float32) * 10
             ds.add_calibration({"calibration_id": cid, "affine": [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], "rmse_px": 0.1,

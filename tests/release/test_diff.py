@@ -18,7 +18,7 @@ from .conftest import robot
 
 def _relabel(dataset: Path, trial_id: str, threshold: float) -> None:
     """Rewrite a trial with other liquid labels, as a run with another threshold would."""
-    with uwlpd.open_dataset(dataset, mode="a") as ds:
+    with uwlpd.open_dataset(dataset) as ds:
         trial = ds.trials[trial_id]
         meta: dict[str, Any] = dict(trial.attrs)
         meta.pop("complete")
@@ -26,19 +26,22 @@ def _relabel(dataset: Path, trial_id: str, threshold: float) -> None:
                                                                      "threshold": threshold}}
         arrays = {name: np.asarray(array) for name, array in trial.arrays.items()}
         arrays["labels/liquid"] = np.zeros_like(arrays["labels/liquid"])
-        ds.add_trial(meta, arrays, overwrite=True)
+    with uwlpd.DatasetWriter.open(dataset) as writer:
+        writer.add_trial(meta, arrays, overwrite=True)
 
 
 def _fix_motion(dataset: Path, trial_id: str, motion: str) -> None:
-    with uwlpd.open_dataset(dataset, mode="a") as ds:
+    with uwlpd.open_dataset(dataset) as ds:
         trial = ds.trials[trial_id]
         meta: dict[str, Any] = {k: v for k, v in trial.attrs.items() if k != "complete"}
         meta["variables"] = {**meta["variables"], "motion": motion}
-        ds.add_trial(meta, {name: np.asarray(a) for name, a in trial.arrays.items()}, overwrite=True)
+        arrays = {name: np.asarray(a) for name, a in trial.arrays.items()}
+    with uwlpd.DatasetWriter.open(dataset) as writer:
+        writer.add_trial(meta, arrays, overwrite=True)
 
 
 def _add(dataset: Path, trial_id: str) -> None:
-    with uwlpd.open_dataset(dataset, mode="a") as ds:
+    with uwlpd.DatasetWriter.open(dataset) as ds:
         ds.add_trial(*robot(trial_id, 9, collection="new"))
 
 
@@ -85,8 +88,8 @@ def test_added_trials_need_a_minor_bump(tmp_path: Path, dataset: Path, release: 
 
 
 def test_removed_trials_need_a_major_bump(tmp_path: Path, dataset: Path, release: Path) -> None:
-    with uwlpd.open_dataset(dataset, mode="a") as ds:
-        ds.writer.delete_trial("r2")
+    with uwlpd.DatasetWriter.open(dataset) as ds:
+        ds.delete_trial("r2")
     with pytest.raises(VersionBumpError, match="trial r2 removed"):
         build_release(dataset, tmp_path / "m", "1.1.0", parent=release, progress=False)
 

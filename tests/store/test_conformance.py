@@ -166,14 +166,14 @@ class BackendConformance:
 
     def test_attrs_that_contradict_the_profile_are_refused(self, profiled: Path) -> None:
         meta, arrays = make_robot("bad")
-        with uwlpd.open_dataset(profiled, mode="a") as ds:
+        with uwlpd.DatasetWriter.open(profiled) as ds:
             with pytest.raises(LayoutError, match=r"scale_factor=0\.01 contradict.*linear 0\.1 K/count"):
                 ds.add_trial(meta.model_copy(update={"thermal_radiometry": PRESETS["decikelvin"]}), arrays,
                              array_attrs={"thermal": {"scale_factor": 0.01}})
             with pytest.raises(LayoutError, match="units='degC'"):
                 ds.add_trial(meta.model_copy(update={"thermal_radiometry": RELATIVE}), arrays,
                              array_attrs={"thermal": {"units": "degC"}})
-            assert "bad" not in ds.trials
+            assert "bad" not in ds.trial_ids()
 
     def test_trials_without_a_profile_read_as_centikelvin(self, filled: Path) -> None:
         _, expected = make_robot("r1", seed=1)
@@ -201,15 +201,22 @@ class BackendConformance:
             np.testing.assert_array_equal(cal.affine, [[1, 0, 2.5], [0, 1, -1]])
 
     def test_append_mode(self, filled: Path) -> None:
-        with uwlpd.open_dataset(filled, mode="a") as ds:
+        with uwlpd.DatasetWriter.open(filled) as ds:
             ds.add_trial(*make_robot("r9", seed=9, source="mug", fill=90))
-            assert "r9" in ds.trials
+            assert "r9" in ds.trial_ids()
         with uwlpd.open_dataset(filled) as ds:
             assert "r9" in ds.query('source == "mug" and fill == 90')
 
-    def test_read_only_by_default(self, filled: Path) -> None:
-        with uwlpd.open_dataset(filled) as ds, pytest.raises(ReadOnlyError):
-            ds.add_trial(*make_robot("r9"))
+    def test_dataset_cannot_write(self, filled: Path) -> None:
+        with pytest.raises(ReadOnlyError, match=r"DatasetWriter\.open"):
+            uwlpd.open_dataset(filled, mode="a")
+        with uwlpd.open_dataset(filled) as ds:
+            assert not hasattr(ds, "add_trial") and not hasattr(ds, "writer")
+            with pytest.raises(ReadOnlyError):
+                ds.backend.set_group_attrs(layout.CATALOG, {})
+            with pytest.raises(ReadOnlyError):
+                ds.backend.begin_group(layout.TRIALS, "r9", overwrite=False)
+        assert validate_dataset(str(filled)).ok
 
     def test_query_and_counts(self, filled: Path) -> None:
         with uwlpd.open_dataset(filled) as ds:
@@ -224,7 +231,7 @@ class BackendConformance:
         before = tree_digest(filled)
         meta, arrays = make_robot("r5", frames=70)
         arrays["depth"] = FailingArray(arrays["depth"], ok_blocks=1)  # type: ignore[assignment]
-        with pytest.raises(WriteError, match="r5"), uwlpd.open_dataset(filled, mode="a") as ds:
+        with pytest.raises(WriteError, match="r5"), uwlpd.DatasetWriter.open(filled) as ds:
             ds.add_trial(meta, arrays)
         assert tree_digest(filled) == before
         with uwlpd.open_dataset(filled) as ds:
@@ -234,13 +241,13 @@ class BackendConformance:
         before = tree_digest(filled)
         meta, arrays = make_robot("r1", seed=7, frames=70)
         arrays["color"] = FailingArray(arrays["color"], ok_blocks=2)  # type: ignore[assignment]
-        with pytest.raises(WriteError), uwlpd.open_dataset(filled, mode="a") as ds:
+        with pytest.raises(WriteError), uwlpd.DatasetWriter.open(filled) as ds:
             ds.add_trial(meta, arrays, overwrite=True)
         assert tree_digest(filled) == before
 
     def test_existing_trial_needs_overwrite(self, filled: Path) -> None:
         meta, arrays = make_robot("r1", seed=3, frames=6, source="mug", fill=0)
-        with uwlpd.open_dataset(filled, mode="a") as ds:
+        with uwlpd.DatasetWriter.open(filled) as ds:
             with pytest.raises(TrialExistsError, match="r1"):
                 ds.add_trial(meta, arrays)
             ds.add_trial(meta, arrays, overwrite=True)
@@ -253,7 +260,7 @@ class BackendConformance:
         meta, arrays = make_robot("r7")
         bad_meta = meta.model_dump(mode="json")
         bad_meta["variables"]["source"] = "teapot"
-        with uwlpd.open_dataset(filled, mode="a") as ds:
+        with uwlpd.DatasetWriter.open(filled) as ds:
             with pytest.raises(MetadataError, match=r"source.*teapot|teapot.*source"):
                 ds.add_trial(bad_meta, arrays)
             with pytest.raises(LayoutError, match="'depth' has dtype float32, expected uint16"):
@@ -274,12 +281,12 @@ class BackendConformance:
     # -- catalog ---------------------------------------------------------------------------
 
     def test_catalog_rebuilt_when_stale(self, filled: Path) -> None:
-        with uwlpd.open_dataset(filled, mode="a") as ds:
+        with uwlpd.DatasetWriter.open(filled) as ds:
             ds.backend.set_group_attrs(layout.CATALOG, {layout.CATALOG_ROWS_ATTR: []})
         with uwlpd.open_dataset(filled) as ds:
             assert not ds.catalog_is_current()
             assert ds.query('fill == 90') == ["r1"] + (["s0"] if ds.trials["s0"].meta.variables.fill == 90 else [])
-        with uwlpd.open_dataset(filled, mode="a") as ds:
+        with uwlpd.DatasetWriter.open(filled) as ds:
             ds.rebuild_catalog()
         with uwlpd.open_dataset(filled) as ds:
             assert ds.catalog_is_current()
@@ -418,7 +425,7 @@ class TestHdf5Backend(BackendConformance):
 
     def test_session_is_one_replace(self, filled: Path) -> None:
         before = tree_digest(filled)
-        with uwlpd.open_dataset(filled, mode="a") as ds:
+        with uwlpd.DatasetWriter.open(filled) as ds:
             ds.add_trial(*make_robot("r8"))
             assert tree_digest(filled) == before  # nothing visible until the session ends
         assert tree_digest(filled) != before

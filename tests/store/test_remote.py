@@ -57,6 +57,6 @@ def test_failed_write_leaves_store_as_it_was(url: str) -> None:
     before = listing(url)
     meta, arrays = make_robot("r1", frames=70)
     arrays["thermal"] = FailingArray(arrays["thermal"], ok_blocks=1)  # type: ignore[assignment]
-    with pytest.raises(WriteError), uwlpd.open_dataset(url, mode="a") as ds:
+    with pytest.raises(WriteError), uwlpd.DatasetWriter.open(url) as ds:
         ds.add_trial(meta, arrays)
     assert listing(url) == before

@@ -20,7 +20,8 @@ import numpy as np
 
 from uwlpd.loaders import inputs as I
 from uwlpd.loaders.selection import select_trials
-from uwlpd.store.dataset import Dataset, open_dataset
+from uwlpd.store.dataset import open_dataset
+from uwlpd.store.writer import DatasetWriter
 
 FLOW_CACHE = "cache/flow"
 """Name of the cached flow array in a trial."""
@@ -133,8 +134,8 @@ def precompute_flow(
 ) -> list[str]:
     """Write ``cache/flow`` into every selected trial that lacks a current one.
 
-    A trial is rewritten whole (its arrays and attrs copied, the flow added) and replaces the old
-    one atomically, as :meth:`~uwlpd.store.DatasetWriter.add_trial` with ``overwrite`` does.
+    Only the flow is written: :meth:`~uwlpd.store.DatasetWriter.add_derived` adds it to the
+    committed trial (or replaces the old one) atomically, leaving its other arrays as they are.
 
     Args:
         dataset: path or URL of the dataset.
@@ -148,20 +149,12 @@ def precompute_flow(
         The ids of the trials written.
     """
     written: list[str] = []
-    with open_dataset(dataset, mode="a", wait_s=wait_s) as ds:
+    with DatasetWriter.open(dataset, wait_s=wait_s) as writer, open_dataset(dataset) as ds:
         for trial_id in select_trials(ds, trials, query, split):
-            if overwrite or cached_flow(ds.trial(trial_id), size) is None:
-                _add_flow(ds, trial_id, size)
+            trial = ds.trial(trial_id)
+            if overwrite or cached_flow(trial, size) is None:
+                writer.add_derived(trial_id, FLOW_CACHE, FlowSource(trial.color, size), attrs=flow_cache_attrs(size))
                 written.append(trial_id)
             if progress is not None:
                 progress(trial_id)
     return written
-
-
-def _add_flow(ds: Dataset, trial_id: str, size: tuple[int, int]) -> None:
-    trial = ds.trial(trial_id)
-    arrays: dict[str, Any] = {n: a for n, a in trial.arrays.items() if n != FLOW_CACHE}
-    attrs = {n: dict(a.attrs) for n, a in arrays.items()}
-    arrays[FLOW_CACHE] = FlowSource(trial.color, size)
-    attrs[FLOW_CACHE] = flow_cache_attrs(size)
-    ds.add_trial(ds.trial_meta(trial_id), arrays, array_attrs=attrs, overwrite=True)

@@ -54,6 +54,7 @@ from uwlpd.store import layout
 from uwlpd.store.backend import is_remote, local_path
 from uwlpd.store.dataset import open_dataset
 from uwlpd.store.validate import validate_dataset
+from uwlpd.store.writer import DatasetWriter
 
 
 @storage_errors
@@ -218,10 +219,12 @@ def _drop_leftovers(store: Path) -> None:
 
 
 def _set_version(store: Path, version: str) -> None:
-    with open_dataset(store, mode="a") as ds:
-        ds.writer.set_info(ds.info.model_copy(update={"version": version}))
-        if not ds.catalog_is_current():
-            ds.rebuild_catalog()
+    with open_dataset(store) as ds:
+        current = ds.catalog_is_current()
+    with DatasetWriter.open(store) as writer:
+        writer.set_info(writer.info.model_copy(update={"version": version}))
+        if not current:
+            writer.rebuild_catalog()
 
 
 def _now() -> str:

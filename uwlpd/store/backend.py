@@ -15,8 +15,8 @@ from typing import Any, ClassVar, Protocol
 
 import numpy as np
 
-from uwlpd.errors import DatasetNotFoundError, UnsupportedBackendError
-from uwlpd.store.layout import ArraySpec
+from uwlpd.errors import CorruptDataError, DatasetNotFoundError, UnsupportedBackendError
+from uwlpd.store.layout import COMPLETE_ATTR, PARTIAL_PREFIX, TRASH_PREFIX, ArraySpec, is_hidden
 
 JSONDict = dict[str, Any]
 
@@ -107,6 +107,47 @@ class Backend(abc.ABC):
     @abc.abstractmethod
     def delete_group(self, path: str) -> None:
         """Delete the group at ``path`` and everything in it (no error if absent)."""
+
+    def begin_update(self, parent: str, name: str) -> GroupWriter:
+        """Start adding or replacing arrays of the committed group ``parent/name``.
+
+        The returned writer's :meth:`GroupWriter.create_array` adds an array (or replaces one of
+        the same name); :meth:`GroupWriter.commit` writes the group's record, now listing the old
+        arrays and the new ones, and makes the change visible at once; :meth:`GroupWriter.abort`
+        (or a crash) leaves the group as it was.
+
+        Raises:
+            NotImplementedError: the backend cannot update a group in place (the caller rewrites it).
+        """
+        raise NotImplementedError(f"{self.name} at {self.url} cannot add arrays to a committed group")
+
+    def complete_children(self, group: str) -> list[str]:
+        """Names of the committed groups directly under ``group``, sorted: staging is left out,
+        and a group whose attributes cannot be read counts as committed (opening it raises)."""
+        out = []
+        for name in self.children(group):
+            if is_hidden(name):
+                continue
+            try:
+                attrs = self.group_attrs(f"{group}/{name}") or {}
+            except CorruptDataError:
+                out.append(name)
+                continue
+            if attrs.get(COMPLETE_ATTR) is True:
+                out.append(name)
+        return out
+
+    def staging_children(self, group: str) -> list[str]:
+        """Names under ``group`` of groups being written or replaced (``.partial-*``, ``.trash-*``)."""
+        return [n for n in self.children(group) if n.startswith((PARTIAL_PREFIX, TRASH_PREFIX))]
+
+    def remove_staging(self, group: str) -> list[str]:
+        """Delete :meth:`staging_children` (only while holding the dataset's lock: they may be a
+        running writer's work). Returns their names."""
+        names = self.staging_children(group)
+        for name in names:
+            self.delete_group(f"{group}/{name}")
+        return names
 
     def commit_record(self, path: str) -> JSONDict | None:
         """The commit record of the group at ``path`` (:mod:`uwlpd.store.commit`); ``None``: none

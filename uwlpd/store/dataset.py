@@ -29,7 +29,6 @@ from uwlpd.store import layout
 from uwlpd.store.backend import ArrayHandle, Backend
 from uwlpd.store.catalog import Catalog, catalog_rows, flatten_meta
 from uwlpd.store.checks import array_problems
-from uwlpd.store.lock import DatasetLock, acquire_lock
 from uwlpd.store.opening import format_version, open_backend, read_info
 from uwlpd.store.writer import DatasetWriter
 
@@ -236,21 +235,20 @@ class _CalibrationsView(Mapping[str, Calibration]):
 
 
 class Dataset:
-    """An opened dataset. Use :func:`open_dataset`.
+    """An opened dataset, read-only. Use :func:`open_dataset`; to write, :class:`DatasetWriter`.
 
     Attributes:
         url: where it is. format: ``"zarr"`` or ``"hdf5"``. info: its DatasetInfo.
         format_version: ``(major, minor)`` of the stored format.
     """
 
-    def __init__(self, backend: Backend, mode: str, lock: DatasetLock | None = None) -> None:
+    def __init__(self, backend: Backend) -> None:
         self.backend = backend
         self.url = backend.url
         self.format = backend.name
-        self.mode = mode
+        self.mode = "r"
         self.info: DatasetInfo = read_info(backend)
         self.format_version = format_version(backend)
-        self._writer = DatasetWriter(backend, self.info, lock) if mode != "r" else None
 
     # -- context ----------------------------------------------------------------------
 
@@ -260,35 +258,18 @@ class Dataset:
     def __exit__(
         self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
     ) -> None:
-        if self._writer is not None and exc_type is not None:
-            self._writer.abort()
-        else:
-            self.close()
+        self.close()
 
     def close(self) -> None:
-        """Commit what was added (mode ``"a"``) and release the store."""
-        if self._writer is not None:
-            self._writer.close()
-            self._writer = None
-        else:
-            self.backend.close()
+        """Release the store."""
+        self.backend.close()
 
     # -- trials -----------------------------------------------------------------------
 
     @cached_property
     def trial_ids(self) -> list[str]:
         """Ids of the complete trials, sorted."""
-        names = [n for n in self.backend.children(layout.TRIALS) if not layout.is_hidden(n)]
-        if self.backend.name == "zarr" and "://" not in self.url:
-            return names  # local Zarr: only complete trials are renamed into view
-        return [n for n in names if self._is_complete(n)]
-
-    def _is_complete(self, trial_id: str) -> bool:
-        """Whether a trial is complete; one whose attributes are damaged counts (reading it raises)."""
-        try:
-            return self._raw_attrs(trial_id).get(layout.COMPLETE_ATTR) is True
-        except CorruptDataError:
-            return True
+        return self.backend.complete_children(layout.TRIALS)
 
     @cached_property
     def trial_id_set(self) -> frozenset[str]:
@@ -390,10 +371,9 @@ class Dataset:
         return self._stored_rows() is not None
 
     def rebuild_catalog(self) -> Catalog:
-        """Build the catalog from every trial's attrs; stored back when writable."""
+        """The catalog built from every trial's attrs (used, not stored: to store it, use
+        :meth:`DatasetWriter.rebuild_catalog`)."""
         rows = [flatten_meta(self.trial_meta(t)) for t in self.trial_ids]
-        if self._writer is not None:
-            self._writer.set_catalog(rows)
         catalog = Catalog(rows)
         self.__dict__["catalog"] = catalog
         return catalog
@@ -422,72 +402,33 @@ class Dataset:
             out[domain] = per_variable
         return out
 
-    # -- writing (mode "a") -------------------------------------------------------------
-
-    @property
-    def writer(self) -> DatasetWriter:
-        """The writer of a dataset opened with mode ``"a"``."""
-        if self._writer is None:
-            raise ReadOnlyError(f"{self.url} is open read-only; open it with mode='a' to write")
-        return self._writer
-
-    def add_trial(self, meta: Any, arrays: Mapping[str, Any], **kwargs: Any) -> AnyMeta:
-        """Add a trial (mode ``"a"``); see :meth:`DatasetWriter.add_trial`."""
-        result = self.writer.add_trial(meta, arrays, **kwargs)
-        self._forget_listing()
-        return result
-
-    def add_calibration(self, meta: Any, points_color: Any, points_thermal: Any, **kwargs: Any) -> CalibrationMeta:
-        """Add a calibration (mode ``"a"``); see :meth:`DatasetWriter.add_calibration`."""
-        result = self.writer.add_calibration(meta, points_color, points_thermal, **kwargs)
-        self._forget_listing()
-        return result
-
-    def _forget_listing(self) -> None:
-        for name in ("trial_ids", "trial_id_set", "calibration_ids", "catalog"):
-            self.__dict__.pop(name, None)
-
     def __repr__(self) -> str:
         return f"<Dataset {self.url} {self.format} trials={len(self.trial_ids)}>"
 
 
-def open_dataset(url: str | os.PathLike[str], mode: str = "r", *, format: str | None = None,
-                 wait_s: float = 0.0) -> Dataset:
-    """Open a dataset (Zarr directory, fsspec URL or HDF5 file).
+def open_dataset(url: str | os.PathLike[str], mode: str = "r", *, format: str | None = None) -> Dataset:
+    """Open a dataset (Zarr directory, fsspec URL or HDF5 file) for reading.
+
+    A :class:`Dataset` only reads. To write, open a :class:`DatasetWriter`
+    (``DatasetWriter.open(url)``, or :func:`create_dataset` for a new dataset).
 
     Args:
         url: path or URL.
-        mode: ``"r"`` read-only (default) or ``"a"`` to add trials; ``"a"`` takes the dataset's
-            lock (:mod:`uwlpd.store.lock`) until the dataset is closed.
+        mode: ``"r"``, the only mode.
         format: ``"zarr"`` or ``"hdf5"``; detected from suffix and content when omitted.
-        wait_s: mode ``"a"``: how long to wait for another writer's lock, s.
 
     Raises:
-        DatasetNotFoundError, NotADatasetError, FormatVersionError, MetadataError,
-        DatasetLockedError (mode ``"a"``).
+        DatasetNotFoundError, NotADatasetError, FormatVersionError, MetadataError.
+        ReadOnlyError: a mode other than ``"r"`` was asked for.
     """
-    if mode not in ("r", "a"):
-        raise ValueError(f"mode must be 'r' or 'a', not {mode!r}")
-    url = os.fspath(url)
-    if mode == "r":
-        backend = open_backend(url, read_only=True, format=format)
-        try:
-            return Dataset(backend, mode)
-        except BaseException:
-            backend.close()
-            raise
-    lock = acquire_lock(url, wait_s=wait_s)
+    if mode != "r":
+        raise ReadOnlyError(f"open_dataset({os.fspath(url)!r}, mode={mode!r}): datasets are opened for reading "
+                            "only; to write, use uwlpd.DatasetWriter.open(url) (create_dataset for a new one)")
+    backend = open_backend(os.fspath(url), read_only=True, format=format)
     try:
-        backend = open_backend(url, read_only=False, format=format)
+        return Dataset(backend)
     except BaseException:
-        lock.release()
-        raise
-    try:
-        return Dataset(backend, mode, lock)
-    except BaseException:
-        backend.abort()
         backend.close()
-        lock.release()
         raise
 
 

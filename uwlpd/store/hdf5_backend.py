@@ -159,6 +159,16 @@ class Hdf5GroupWriter(GroupWriter):
         self._codecs[spec.name] = spec.codec
         return dataset
 
+    @property
+    def path(self) -> str:
+        """The staging group's path in the file."""
+        return self._path
+
+    @property
+    def codecs(self) -> dict[str, Codec]:
+        """The codec of each array created so far, by name."""
+        return dict(self._codecs)
+
     def commit(self, attrs: JSONDict) -> None:
         entries = {}
         for name, codec in self._codecs.items():
@@ -173,6 +183,42 @@ class Hdf5GroupWriter(GroupWriter):
     def abort(self) -> None:
         if self._path in self._file:
             del self._file[self._path]
+
+
+class Hdf5GroupUpdater(GroupWriter):
+    """Adds or replaces arrays of a committed group inside the session's temporary file.
+
+    New arrays are written into a staging group and moved into the group on commit, with the
+    group's record rewritten to list them; the session's file replaces the dataset only on
+    :meth:`Hdf5Backend.commit`, so a crash at any point leaves the dataset as it was.
+    """
+
+    def __init__(self, file: h5py.File, parent: str, name: str) -> None:
+        self._file = file
+        self._final = f"{parent}/{name}"
+        self._stage = Hdf5GroupWriter(file, parent, name, overwrite=True)
+
+    def create_array(self, spec: ArraySpec, shape: tuple[int, ...], attrs: JSONDict) -> Any:
+        return self._stage.create_array(spec, shape, attrs)
+
+    def commit(self, attrs: JSONDict) -> None:
+        group = self._file[self._final]
+        record = decode_attrs(group).get(COMMIT_ATTR)
+        entries = dict(record.get("arrays") or {}) if isinstance(record, dict) else {}
+        for name, codec in self._stage.codecs.items():
+            if name in group:
+                del group[name]
+            parent = name.rsplit("/", 1)[0] if "/" in name else ""
+            if parent:
+                group.require_group(parent)
+            self._file.move(f"{self._stage.path}/{name}", f"{self._final}/{name}")
+            dataset = group[name]
+            entries[name] = records.array_entry(dataset.shape, dataset.dtype, codec, **_storage(dataset))
+        self._stage.abort()
+        encode_attrs(group, {**attrs, COMPLETE_ATTR: True, COMMIT_ATTR: records.make_record(attrs, entries)})
+
+    def abort(self) -> None:
+        self._stage.abort()
 
 
 class Hdf5Backend(Backend):
@@ -290,6 +336,10 @@ class Hdf5Backend(Backend):
     def begin_group(self, parent: str, name: str, overwrite: bool) -> GroupWriter:
         self._check_writable()
         return Hdf5GroupWriter(self._file, parent, name, overwrite)
+
+    def begin_update(self, parent: str, name: str) -> GroupWriter:
+        self._check_writable()
+        return Hdf5GroupUpdater(self._file, parent, name)
 
     def delete_group(self, path: str) -> None:
         self._check_writable()

@@ -188,8 +188,8 @@ def _check_catalog(ds: Dataset, report: Report, metas: dict[str, AnyMeta]) -> No
         return
     checked = layout.CATALOG_CRC_ATTR in attrs
     if rows is None and ds.format_version >= (1, 3):
-        report.problems.append(f"{where}: the catalog is missing or unreadable; rebuild it (open the dataset for "
-                               "writing and call rebuild_catalog())")
+        report.problems.append(f"{where}: the catalog is missing or unreadable; rebuild it (DatasetWriter.open(url)."
+                               "rebuild_catalog())")
         return
     ids = {str(r.get("trial_id")) for r in rows or []}
     extra = sorted(ids - set(ds.trial_ids))
@@ -206,8 +206,8 @@ def _check_catalog(ds: Dataset, report: Report, metas: dict[str, AnyMeta]) -> No
         fields = sorted(k for k in set(row) | set(expected) if row.get(k) != expected.get(k))
         if fields:
             message = (f"{where}: the catalog row of trial {tid!r} differs from the trial's metadata in "
-                       f"{', '.join(fields)}; queries would be wrong: rebuild the catalog (open the dataset "
-                       "for writing and call rebuild_catalog())")
+                       f"{', '.join(fields)}; queries would be wrong: rebuild the catalog "
+                       "(DatasetWriter.open(url).rebuild_catalog())")
             (report.problems if checked else report.warnings).append(message)
 
 

@@ -1,4 +1,9 @@
-"""Writing datasets: trials and calibrations, each visible only once complete."""
+"""Writing datasets: trials, calibrations and derived arrays, each visible only once complete.
+
+:class:`DatasetWriter` is the one way to change a dataset (:class:`~uwlpd.store.Dataset` only
+reads): it holds the dataset's lock, stages every group and commits it with its record
+(:mod:`uwlpd.store.commit`), and removes what interrupted writes left (:meth:`remove_staging`).
+"""
 
 from __future__ import annotations
 
@@ -16,6 +21,7 @@ from uwlpd.errors import (
     LayoutError,
     MetadataError,
     TrialExistsError,
+    TrialNotFoundError,
     WriteError,
 )
 from uwlpd.meta.base import check_id, validate_model
@@ -191,6 +197,60 @@ class DatasetWriter:
         self._put_catalog_row(trial)
         return trial
 
+    def add_derived(self, trial_id: str, name: str, array: Any, *,
+                    attrs: Mapping[str, Any] | None = None) -> None:
+        """Add a derived array (``cache/...``) to a committed trial, or replace the one of that name.
+
+        Only the new array is written: it is staged, then the trial's commit record is rewritten to
+        list it, and the trial's other arrays and metadata are left as they are. The change is
+        atomic: until it is committed readers see the trial as it was, and a failure or a crash
+        part way leaves the trial unchanged (what was staged is removed, by :meth:`abort` or by the
+        next writer). Object stores, which cannot rename, rewrite the trial whole instead.
+
+        Args:
+            trial_id: a committed trial.
+            name: ``cache/<name>``.
+            array: (T, ...) numpy array or any array with ``shape``, ``dtype`` and slicing (read
+                ``SHARD_FRAMES`` frames at a time); T is the trial's frame count.
+            attrs: the array's attributes.
+
+        Raises:
+            TrialNotFoundError: no committed trial ``trial_id``.
+            LayoutError: ``name`` is not under ``cache/``, or the array has not one row per frame.
+            WriteError: storage failed; the trial is as it was.
+        """
+        path = layout.trial_path(trial_id)
+        if trial_id not in self.trial_ids():
+            raise TrialNotFoundError(f"no trial {trial_id!r} in {self.backend.url}")
+        if not name.startswith(layout.CACHE_PREFIX) or name == layout.CACHE_PREFIX:
+            raise LayoutError(f"trial {trial_id!r}: a derived array is named {layout.CACHE_PREFIX}<name>, not {name!r}")
+        frames = self.backend.arrays(path)["time_ns"].shape[0]
+        shape = tuple(int(s) for s in array.shape)
+        if not shape or shape[0] != frames:
+            raise LayoutError(f"trial {trial_id!r}: {name} must have one row per frame ({frames}), its shape is "
+                              f"{shape}")
+        try:
+            group = self.backend.begin_update(layout.TRIALS, trial_id)
+        except NotImplementedError:
+            self._rewrite_with(trial_id, name, array, attrs or {})
+            return
+        try:
+            spec = _cache_spec(name, array)
+            _copy_blocks(array, group.create_array(spec, shape, {**spec.default_attrs(), **(attrs or {})}), shape)
+            group.commit(self.backend.group_attrs(path) or {})
+        except BaseException as exc:
+            group.abort()
+            if not isinstance(exc, Exception):
+                raise
+            raise WriteError(f"adding {name} to trial {trial_id!r} in {self.backend.url} failed: {exc}") from exc
+
+    def _rewrite_with(self, trial_id: str, name: str, array: Any, attrs: Mapping[str, Any]) -> None:
+        """Rewrite a trial whole with ``name`` added (backends that cannot update a group)."""
+        handles = {n: h for n, h in self.backend.arrays(layout.trial_path(trial_id)).items() if n != name}
+        extra = {n: h.attrs for n, h in handles.items()}
+        self.add_trial(self._stored_meta(trial_id), {**handles, name: array},
+                       array_attrs={**extra, name: dict(attrs)}, overwrite=True)
+
     def delete_trial(self, trial_id: str) -> None:
         """Remove a trial and its catalog row."""
         check_id(trial_id)
@@ -199,6 +259,22 @@ class DatasetWriter:
 
     def _trial_names(self) -> set[str]:
         return {n for n in self.backend.children(layout.TRIALS) if not layout.is_hidden(n)}
+
+    def trial_ids(self) -> list[str]:
+        """Ids of the committed trials, sorted."""
+        return self.backend.complete_children(layout.TRIALS)
+
+    def remove_staging(self) -> list[str]:
+        """Remove the groups of interrupted writes (``trials/.partial-*``, ``.trash-*``, the same
+        under ``calibrations/``) of this dataset, whose lock this writer holds. Returns their paths."""
+        return [f"{group}/{name}" for group in (layout.TRIALS, layout.CALIBRATIONS)
+                for name in self.backend.remove_staging(group)]
+
+    def rebuild_catalog(self) -> int:
+        """Store the catalog built afresh from every committed trial's metadata; returns its rows."""
+        rows = [flatten_meta(self._stored_meta(t)) for t in self.trial_ids()]
+        self.set_catalog(rows)
+        return len(rows)
 
     # -- calibrations -----------------------------------------------------------------
 
@@ -224,6 +300,10 @@ class DatasetWriter:
                           {"points_color": pc, "points_thermal": pt}, layout.CALIBRATION_ARRAYS, {},
                           overwrite, before_commit=None)
         return cal
+
+    def has_calibration(self, calibration_id: str) -> bool:
+        """Whether the calibration is in the dataset."""
+        return calibration_id in self.backend.children(layout.CALIBRATIONS)
 
     def require_calibration(self, calibration_id: str) -> None:
         """Raise :class:`CalibrationNotFoundError` unless the calibration is in the dataset."""

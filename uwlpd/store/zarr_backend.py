@@ -179,25 +179,53 @@ class ShardedArrayWriter:
 class ZarrGroupWriter(GroupWriter):
     """Writes one group of a Zarr dataset; see the module docstring for visibility."""
 
-    def __init__(self, backend: ZarrBackend, parent: str, name: str, overwrite: bool) -> None:
+    def __init__(self, backend: ZarrBackend, parent: str, name: str, overwrite: bool, *,
+                 update: bool = False) -> None:
         self._backend = backend
-        self._parent, self._name, self._overwrite = parent, name, overwrite
+        self._parent, self._name, self._overwrite = parent, name, overwrite or update
         self._final = f"{parent}/{name}"
         self._local = not is_remote(backend.url)
+        self._pool: ShardPool | None = None
+        self._entries: dict[str, dict[str, Any]] = {}
+        self._sums: dict[str, tuple[int, int]] = {}
         if self._local:
             self._path = f"{parent}/{PARTIAL_PREFIX}{name}-{uuid.uuid4().hex[:12]}"
         else:
             if overwrite:
                 backend.delete_group(self._final)
             self._path = self._final
-        self._group = zarr.open_group(
-            backend.store, path=self._path, mode="w", attributes={COMPLETE_ATTR: False}
-        )
-        self._pool: ShardPool | None = None
-        self._entries: dict[str, dict[str, Any]] = {}
-        self._sums: dict[str, tuple[int, int]] = {}
+        if update:
+            self._stage_copy()
+            self._group = zarr.open_group(backend.store, path=self._path, mode="r+", use_consolidated=False)
+        else:
+            self._group = zarr.open_group(
+                backend.store, path=self._path, mode="w", attributes={COMPLETE_ATTR: False}
+            )
+
+    def _stage_copy(self) -> None:
+        """Stage a copy of the committed group to update: its files hard-linked (no data copied;
+        committed files are never written in place), its record's arrays and checksums kept."""
+        record = self._backend.commit_record(self._final) or {}
+        self._entries = dict(record.get("arrays") or {})
+        source = os.path.join(self._backend.root_dir, self._final)
+        target = os.path.join(self._backend.root_dir, self._path)
+        try:
+            for rel in records.group_files(source):
+                os.makedirs(os.path.dirname(os.path.join(target, rel)), exist_ok=True)
+                _link_or_copy(os.path.join(source, rel), os.path.join(target, rel))
+            shutil.copyfile(os.path.join(source, "zarr.json"), os.path.join(target, "zarr.json"))
+        except BaseException:
+            shutil.rmtree(target, ignore_errors=True)
+            raise
+        self._sums = {rel: (int(v[0]), int(v[1])) for rel, v in (record.get("files") or {}).items()}
 
     def create_array(self, spec: ArraySpec, shape: tuple[int, ...], attrs: JSONDict) -> Any:
+        if spec.name in self._entries:  # replacing an array of the group being updated
+            if self._local:
+                shutil.rmtree(os.path.join(self._backend.root_dir, self._path, spec.name), ignore_errors=True)
+            del self._entries[spec.name]
+            for rel in [r for r in self._sums if r.startswith(f"{spec.name}/")]:
+                del self._sums[rel]
         dims = [_DIM_NAMES.get(d, str(d)) for d in spec.dims]
         compressor = zarr_compressor(spec.codec)
         array = self._group.create_array(
@@ -411,6 +439,19 @@ class ZarrBackend(Backend):
         self._check_writable()
         return ZarrGroupWriter(self, parent, name, overwrite)
 
+    def begin_update(self, parent: str, name: str) -> GroupWriter:
+        """Local stores: a hard-linked staging copy of the group, renamed into place on commit
+        (see :class:`ZarrGroupWriter`). Object stores cannot rename: ``NotImplementedError``."""
+        self._check_writable()
+        if is_remote(self.url):
+            return super().begin_update(parent, name)
+        return ZarrGroupWriter(self, parent, name, overwrite=True, update=True)
+
+    def complete_children(self, group: str) -> list[str]:
+        if is_remote(self.url):
+            return super().complete_children(group)
+        return [n for n in self.children(group) if not n.startswith(".")]  # only committed groups are renamed in
+
     def delete_group(self, path: str) -> None:
         self._check_writable()
         if is_remote(self.url):
@@ -422,6 +463,13 @@ class ZarrBackend(Backend):
                 fs.rm(target, recursive=True)
         else:
             shutil.rmtree(os.path.join(self.root_dir, path), ignore_errors=True)
+
+
+def _link_or_copy(source: str, target: str) -> None:
+    try:
+        os.link(source, target)
+    except OSError:  # a file system without hard links
+        shutil.copyfile(source, target)
 
 
 def _array_dirs(directory: str) -> list[str]:
