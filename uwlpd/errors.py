@@ -353,7 +353,7 @@ class ThermalBitDepthError(GroundTruthError):
 
 
 class IngestError(UwlpdError, RuntimeError):
-    """One or more recordings failed to ingest; the message lists them."""
+    """One or more sources (recordings, render folders) failed to ingest; the message lists them."""
 
 
 # --- training ---------------------------------------------------------------------------
@@ -371,5 +371,5 @@ class CheckpointError(TrainingError):
     """A checkpoint cannot be read, or does not fit the run's model."""
 
 
-class SimIngestError(UwlpdError, ValueError):
+class SimIngestError(IngestError, ValueError):
     """A simulated render folder cannot be ingested: bad name, missing frames, bad ground truth."""

@@ -9,11 +9,18 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+import zarr
 from click.testing import CliRunner
 
 import uwlpd
+from uwlpd.calib.calibrate import load_calibration
 from uwlpd.cli.main import cli
-from uwlpd.ingest.sim import decode_ground_truth
+from uwlpd.errors import IngestError, SimIngestError
+from uwlpd.ingest.batch import ingest, ingest_sources
+from uwlpd.ingest.sim import RenderSource, SimIngestParams, decode_ground_truth, ingest_sim, scan_render_folder
+from uwlpd.ingest.sources import IngestReport, TrialOutcome
+from uwlpd.ingest.trial import RecordingSource
+from uwlpd.store.validate import validate_dataset
 from uwlpd.synth import parse_render_folder_name
 
 
@@ -89,7 +96,7 @@ def test_existing_trials_need_a_choice_and_hdf5_works(renders: list[Path], tmp_p
     out = tmp_path / "sim.h5"
     assert run("ingest-sim", str(renders[0]), "-o", str(out))[0] == 0
     code, _, stderr = run("ingest-sim", *map(str, renders), "-o", str(out))
-    assert code == 1 and stderr.startswith("error: ") and "--skip-existing" in stderr
+    assert code == 1 and stderr.startswith("error: ") and "--resume" in stderr
     code, stdout, _ = run("ingest-sim", *map(str, renders), "-o", str(out), "--skip-existing")
     assert code == 0 and "1 written, 1 skipped" in stdout
     assert uwlpd.open_dataset(out).trial_ids == sorted(r.name for r in renders)
@@ -106,3 +113,43 @@ def test_bad_folders_are_user_errors(renders: list[Path], tmp_path: Path) -> Non
         assert code == 1 and stderr.startswith("error: ") and message in stderr, stderr
         assert "Traceback" not in stderr
     assert not (tmp_path / "x.zarr").exists()
+
+
+def test_resume_skips_what_is_there_and_redoes_partials(renders: list[Path], tmp_path: Path) -> None:
+    out = tmp_path / "sim.zarr"
+    ingest_sim(renders[:1], out)
+    with pytest.raises(IngestError, match=r"already in.*--resume") as caught:
+        ingest_sim(renders, out)
+    report = caught.value.report  # type: ignore[attr-defined]
+    assert [(o.trial_id, o.status) for o in report.outcomes] == [(renders[0].name, "failed")]  # nothing ran
+    assert uwlpd.open_dataset(out).trial_ids == [renders[0].name]
+    zarr.open_group(out / "trials" / ".partial-left-over-abc", mode="w", attributes={"complete": False})
+    seen: list[TrialOutcome] = []
+    report = ingest_sim(renders, out, SimIngestParams(resume=True), progress=seen.append)
+    assert [(o.trial_id, o.status) for o in report.outcomes] == [(r.name, s) for r, s in
+                                                                  zip(renders, ("skipped", "written"), strict=True)]
+    assert seen == report.outcomes
+    assert not (out / "trials" / ".partial-left-over-abc").exists()
+    assert uwlpd.open_dataset(out).trial_ids == sorted(r.name for r in renders)
+    code, stdout, _ = run("ingest-sim", *map(str, renders), "-o", str(out), "--resume")
+    assert code == 0 and "0 written, 2 skipped" in stdout
+    assert validate_dataset(str(out)).ok
+
+
+def test_one_report_type_and_one_error_root_for_both_ingests(
+    renders: list[Path], recordings: list[Path], calibration: Path, tmp_path: Path
+) -> None:
+    assert issubclass(SimIngestError, IngestError)
+    out = tmp_path / "mixed.zarr"
+    robot = ingest([str(recordings[0])], str(calibration), str(out))
+    sim = ingest_sim(renders[:1], out)
+    assert type(robot) is type(sim) is IngestReport
+    assert {type(o) for o in robot.outcomes + sim.outcomes} == {TrialOutcome}
+    assert sim.outcomes[0].frames == 24 and robot.outcomes[0].frames > 0
+    cal = load_calibration(str(calibration))
+    sources = [RecordingSource(str(recordings[1]), cal.meta), RenderSource(scan_render_folder(renders[1]))]
+    mixed = ingest_sources(sources, str(tmp_path / "both.h5"), calibrations=[cal])
+    assert [o.status for o in mixed.outcomes] == ["written", "written"]
+    with uwlpd.open_dataset(tmp_path / "both.h5") as ds:
+        assert sorted(ds.trial(t).domain for t in ds.trial_ids) == ["robot", "sim"]
+    assert validate_dataset(str(tmp_path / "both.h5")).ok

@@ -27,21 +27,28 @@ def parse_size(text: str, option: str = "--size") -> tuple[int, int]:
 @click.option("--fps", type=click.FloatRange(min=0, min_open=True), default=30.0, show_default=True,
               help="Frame rate the time stamps are made with (renders carry no clock).")
 @click.option("--overwrite", is_flag=True, help="Replace trials already in the dataset.")
-@click.option("--skip-existing", is_flag=True, help="Leave trials already in the dataset alone.")
+@click.option("--resume", "--skip-existing", "resume", is_flag=True,
+              help="Skip trials already in the dataset; redo partial ones (as `uwlpd ingest --resume`). "
+                   "--skip-existing is the older name.")
 @click.option("--wait", "wait_s", type=click.FloatRange(min=0), default=0.0, show_default=True, metavar="SECONDS",
               help="Wait up to SECONDS for another writer of the dataset to finish (default: fail at once).")
 @handle_errors
 def ingest_sim(render_dirs: tuple[str, ...], output: str, fmt: str | None, fps: float, overwrite: bool,
-               skip_existing: bool, wait_s: float) -> None:
+               resume: bool, wait_s: float) -> None:
     """Convert simulated RENDER_DIRS (Blender layout) into sim trials of a dataset."""
+    from uwlpd.errors import IngestError
     from uwlpd.ingest.sim import SimIngestParams
     from uwlpd.ingest.sim import ingest_sim as run
 
-    if overwrite and skip_existing:
-        raise UserError("--overwrite and --skip-existing exclude each other")
-    params = SimIngestParams(fps=fps, format=fmt, overwrite=overwrite, skip_existing=skip_existing, wait_s=wait_s)
+    if overwrite and resume:
+        raise UserError("--overwrite and --resume exclude each other")
+    params = SimIngestParams(fps=fps, format=fmt, overwrite=overwrite, resume=resume, wait_s=wait_s)
     with tqdm(total=len(render_dirs), desc="ingest-sim", unit="trial", disable=None) as bar:
-        report = run(render_dirs, output, params, progress=lambda _t: bar.update())
+        try:
+            report = run(render_dirs, output, params, progress=lambda _o: bar.update())
+        except IngestError as exc:
+            bar.close()
+            raise UserError(str(exc)) from exc
     click.echo(report.summary())
 
 

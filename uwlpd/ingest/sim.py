@@ -29,8 +29,8 @@ import csv
 import hashlib
 import os
 import re
-from collections.abc import Callable, Iterable
-from dataclasses import dataclass, field
+from collections.abc import Iterable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -39,13 +39,11 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from uwlpd import __version__
-from uwlpd.errors import ShapeError, SimIngestError, SynthError, TrialExistsError, UwlpdError
+from uwlpd.errors import ShapeError, SimIngestError, SynthError
+from uwlpd.ingest.batch import IngestOptions, Progress, ingest_sources
+from uwlpd.ingest.sources import ConvertedTrial, IngestReport
 from uwlpd.meta.dataset import DatasetInfo
 from uwlpd.meta.trial import InputDigest, Provenance, Quality, SimTrialMeta, SimVariables
-from uwlpd.store import layout
-from uwlpd.store.backend import backend_class, detect_format
-from uwlpd.store.lock import acquire_lock
-from uwlpd.store.writer import DatasetWriter
 
 CHANNEL_MIN = 128
 """A ground-truth channel counts where it is at least this (more than half covered)."""
@@ -67,7 +65,8 @@ class SimIngestParams(BaseModel):
         start_ns: stamp of frame 0, ns.
         format: ``zarr`` or ``hdf5``; default from the output's suffix.
         overwrite: replace trials already in the dataset.
-        skip_existing: leave trials already in the dataset alone (and say so).
+        resume: leave trials already in the dataset alone (and say so), as ``uwlpd ingest
+            --resume`` does (:mod:`uwlpd.ingest.batch`).
         wait_s: how long to wait for another writer of the dataset to finish, s (0: fail at once).
     """
 
@@ -77,7 +76,7 @@ class SimIngestParams(BaseModel):
     start_ns: int = Field(0, ge=0)
     format: str | None = None
     overwrite: bool = False
-    skip_existing: bool = False
+    resume: bool = False
     wait_s: float = Field(0.0, ge=0)
 
 
@@ -94,17 +93,31 @@ class RenderFolder:
         return self.path.name
 
 
-@dataclass
-class SimIngestReport:
-    """Which folders were written and which skipped."""
+@dataclass(frozen=True)
+class RenderSource:
+    """A render folder as an ingest :class:`~uwlpd.ingest.sources.Source` (stamped with ``fps`` and
+    ``start_ns`` as :class:`SimIngestParams` says)."""
 
-    dataset: str
-    written: list[str] = field(default_factory=list)
-    skipped: list[str] = field(default_factory=list)
+    folder: RenderFolder
+    fps: float = 30.0
+    start_ns: int = 0
 
-    def summary(self) -> str:
-        """One line: the dataset and the counts."""
-        return f"{self.dataset}: {len(self.written)} written, {len(self.skipped)} skipped"
+    @property
+    def name(self) -> str:
+        return os.fspath(self.folder.path)
+
+    def trial_id(self) -> str:
+        return self.folder.trial_id
+
+    def convert(self, vocabulary: dict[str, list[str | int]] | None) -> ConvertedTrial:
+        meta, arrays = read_render(self.folder, SimIngestParams(fps=self.fps, start_ns=self.start_ns))
+        return ConvertedTrial(meta, arrays, array_attrs={"cache/lip_loc": dict(LIP_ATTRS)} if "cache/lip_loc" in arrays
+                              else {})
+
+
+LIP_ATTRS = {"description": "lip of the source in the image and the world (lip_loc.csv)",
+             "columns": list(LIP_COLUMNS), "units": "px, px, m, m, m"}
+"""Attributes of ``cache/lip_loc``."""
 
 
 def decode_ground_truth(rgba: np.ndarray) -> dict[str, np.ndarray]:
@@ -266,33 +279,26 @@ def _now() -> str:
     return dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
 
 
-def _open_writer(output: str, params: SimIngestParams) -> DatasetWriter:
-    kind = params.format or detect_format(output, for_create=True)
-    if backend_class(kind).exists(output):
-        return DatasetWriter.open(output)
-    name = os.path.splitext(os.path.basename(output.rstrip("/")))[0] or "uwlpd-sim"
-    info = DatasetInfo(name=name, description="simulated renders (uwlpd ingest-sim)")
-    return DatasetWriter.create(output, info, format=kind)
-
-
 def ingest_sim(
     render_dirs: Iterable[str | os.PathLike[str]], output: str | os.PathLike[str],
-    params: SimIngestParams | None = None, progress: Callable[[str], None] | None = None,
-) -> SimIngestReport:
+    params: SimIngestParams | None = None, progress: Progress | None = None,
+) -> IngestReport:
     """Write one sim trial per render folder into the dataset at ``output`` (created if needed).
 
     Every folder is scanned (names parsed, frames paired) before anything is written, so a bad
-    folder stops the run before it starts.
+    folder stops the run before it starts. The folders are then ingested as sources by
+    :func:`~uwlpd.ingest.batch.ingest_sources`, as robot recordings are.
 
     Args:
         render_dirs: render folders (Blender layout).
         output: dataset path or URL.
         params: :class:`SimIngestParams`.
-        progress: called with each trial id once it is written or skipped.
+        progress: called with each folder's :class:`TrialOutcome` once it is written, skipped or failed.
 
     Raises:
         SimIngestError: a folder is not a render folder, or two folders share a name.
-        TrialExistsError: a trial is already in the dataset (without overwrite/skip_existing).
+        IngestError: a folder failed (its trial is already in the dataset without ``overwrite`` or
+            ``resume``, or its frames cannot be read); the report is in ``.report``.
     """
     p = params or SimIngestParams()
     folders = [scan_render_folder(d) for d in render_dirs]
@@ -301,30 +307,8 @@ def ingest_sim(
     if twice:
         raise SimIngestError(f"render folders given twice (trial ids must be unique): {', '.join(twice)}")
     url = os.fspath(output)
-    report = SimIngestReport(url)
-    with acquire_lock(url, wait_s=p.wait_s), _open_writer(url, p) as writer:
-        existing = set(writer.backend.children(layout.TRIALS))
-        for folder in folders:
-            if folder.trial_id in existing and not p.overwrite:
-                if not p.skip_existing:
-                    raise TrialExistsError(f"trial {folder.trial_id!r} is already in {url}; pass --overwrite "
-                                           "or --skip-existing")
-                report.skipped.append(folder.trial_id)
-            else:
-                _write(writer, folder, p)
-                report.written.append(folder.trial_id)
-            if progress is not None:
-                progress(folder.trial_id)
-    return report
-
-
-def _write(writer: DatasetWriter, folder: RenderFolder, params: SimIngestParams) -> None:
-    meta, arrays = read_render(folder, params)
-    attrs = {"cache/lip_loc": {"description": "lip of the source in the image and the world (lip_loc.csv)",
-                               "columns": list(LIP_COLUMNS), "units": "px, px, m, m, m"}}
-    try:
-        writer.add_trial(meta, arrays, array_attrs=attrs, overwrite=params.overwrite)
-    except UwlpdError as exc:
-        if isinstance(exc, TrialExistsError):
-            raise
-        raise SimIngestError(f"{folder.path}: {exc}") from exc
+    name = os.path.splitext(os.path.basename(url.rstrip("/")))[0] or "uwlpd-sim"
+    options = IngestOptions(format=p.format, overwrite=p.overwrite, resume=p.resume, wait_s=p.wait_s,
+                            info=DatasetInfo(name=name, description="simulated renders (uwlpd ingest-sim)"))
+    sources = [RenderSource(f, p.fps, p.start_ns) for f in folders]
+    return ingest_sources(sources, url, options, progress)

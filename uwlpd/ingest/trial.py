@@ -13,25 +13,49 @@ from typing import Any
 import numpy as np
 
 from uwlpd import __version__
-from uwlpd.errors import CalibrationError, MetadataError, ThermalBitDepthError
+from uwlpd.errors import CalibrationError, MetadataError, ThermalBitDepthError, UwlpdError
 from uwlpd.groundtruth import GroundTruthInputs, GroundTruthParams, ground_truth
+from uwlpd.ingest.sources import ConvertedTrial
 from uwlpd.meta.calibration import Calibration, CalibrationMeta
 from uwlpd.meta.radiometry import CENTIKELVIN, ThermalRadiometry, parse_radiometry
 from uwlpd.meta.trial import CameraModel, InputDigest, Provenance, RobotTrialMeta, parse_trial_meta
 from uwlpd.recordings import Recording, open_recording
+from uwlpd.recordings.base import read_sidecar
 from uwlpd.recordings.compressed import DEFAULT_MAX_IMAGE_PIXELS
 from uwlpd.recordings.sync import Frames, reindexed, synchronise
 
 GROUND_TRUTH_STEPS = ("register", "normalize", "threshold", "parallax", "table", "depth_filter")
 
 
-@dataclass
-class ConvertedTrial:
-    """A trial ready to be written: metadata, arrays, timings per stage (s)."""
+@dataclass(frozen=True)
+class RecordingSource:
+    """A robot recording as an ingest :class:`~uwlpd.ingest.sources.Source`: converted with
+    :func:`convert_recording` against ``calibration`` (the other fields as that function takes them)."""
 
-    meta: RobotTrialMeta
-    arrays: dict[str, Frames]
-    timings_s: dict[str, float] = field(default_factory=dict)
+    path: str
+    calibration: CalibrationMeta
+    params: GroundTruthParams = field(default_factory=GroundTruthParams)
+    topics: dict[str, str | None] = field(default_factory=dict)
+    radiometry: ThermalRadiometry | None = None
+    max_image_pixels: int = DEFAULT_MAX_IMAGE_PIXELS
+
+    @property
+    def name(self) -> str:
+        return self.path
+
+    def trial_id(self) -> str | None:
+        """The ``trial_id`` of the recording's trial.yaml (``None`` if it has none or it is unreadable)."""
+        try:
+            sidecar = read_sidecar(self.path)
+        except UwlpdError:
+            return None
+        value = (sidecar or {}).get("trial_id")
+        return str(value) if value is not None else None
+
+    def convert(self, vocabulary: dict[str, list[str | int]] | None) -> ConvertedTrial:
+        return convert_recording(self.path, self.calibration, self.params, vocabulary=vocabulary,
+                                 topics=self.topics, radiometry=self.radiometry,
+                                 max_image_pixels=self.max_image_pixels)
 
 
 def recording_files(path: str) -> list[str]:
