@@ -154,3 +154,17 @@ def test_refused_names_shapes_and_trials(dataset: Path) -> None:
         with pytest.raises(TrialNotFoundError, match="r9"):
             writer.add_derived("r9", "cache/test", _derived(0))
     assert tree_digest(dataset) == before
+
+
+def test_a_replace_killed_between_its_renames_is_undone_by_the_next_writer(tmp_path: Path, info: DatasetInfo) -> None:
+    path = tmp_path / "ds.zarr"
+    with uwlpd.create_dataset(path, info) as writer:
+        writer.add_trial(*make_robot("r0", seed=0, frames=FRAMES))
+    before = _arrays(path, "r0")
+    (path / "trials" / "r0").rename(path / "trials" / ".trash-r0-0123abcd")  # the old trial moved aside, no new one
+    with uwlpd.DatasetWriter.open(path) as writer:
+        assert writer.trial_ids() == ["r0"]
+    after = _arrays(path, "r0")
+    for name in before:
+        np.testing.assert_array_equal(after[name], before[name], err_msg=name)
+    assert not find_leftovers(str(path)) and validate_dataset(str(path)).ok

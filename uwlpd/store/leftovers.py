@@ -10,6 +10,9 @@ A local dataset's leftovers are, all hidden:
   session) and ``.<name>.stage-*`` (the Zarr staging of an HDF5 ingest), and the lock files
   of those (``..<name>.partial-*.uwlpd-lock``).
 
+A ``.trash-<id>-<hex>`` whose ``<id>`` is absent is the old trial of a replace killed between
+its two renames: it is renamed back, not removed.
+
 Only the writer that holds the dataset's lock (:mod:`uwlpd.store.lock`) may remove them:
 while a writer runs, these are its work in progress.
 """
@@ -55,7 +58,8 @@ def remove_leftovers(url: str) -> list[str]:
     Returns:
         The paths removed.
     """
-    removed = find_leftovers(url)
+    restored = _restore_trash(url)
+    removed = [p for p in find_leftovers(url) if p not in restored]
     for path in removed:
         if os.path.isdir(path) and not os.path.islink(path):
             shutil.rmtree(path, ignore_errors=True)
@@ -63,6 +67,25 @@ def remove_leftovers(url: str) -> list[str]:
             with contextlib.suppress(FileNotFoundError):
                 os.remove(path)
     return removed
+
+
+def _restore_trash(url: str) -> list[str]:
+    """Rename back a ``.trash-<name>-<hex>`` whose ``<name>`` is gone: a replace (an overwrite,
+    an ``add_derived``) killed between its two renames, which leaves the old group complete."""
+    if is_remote(url):
+        return []
+    root = os.path.abspath(local_path(url).rstrip("/"))
+    restored = []
+    for group in _GROUP_DIRS:
+        for path in sorted(_entries(os.path.join(root, group))):
+            base = os.path.basename(path)
+            if not base.startswith(layout.TRASH_PREFIX) or "-" not in base[len(layout.TRASH_PREFIX):]:
+                continue
+            final = os.path.join(os.path.dirname(path), base[len(layout.TRASH_PREFIX):].rsplit("-", 1)[0])
+            if not os.path.exists(final) and os.path.isfile(os.path.join(path, "zarr.json")):
+                os.rename(path, final)
+                restored.append(path)
+    return restored
 
 
 def _partial_files(group: str) -> list[str]:
