@@ -1,8 +1,9 @@
 """Staging of local release writes: one writer per output, hidden staging, leftovers removed.
 
 ``release build`` and a ``release publish`` to a local directory take an exclusive lock on
-their output (``.<name>.lock`` beside it, ``flock``, or ``msvcrt.locking`` on Windows, so a
-killed holder releases it at once), remove the staging an earlier, interrupted run left beside or inside the output, and
+their output (``.<name>.lock`` beside it, ``flock`` through the dataset lock's
+:func:`uwlpd.store.lock.try_lock_file`, so a killed holder releases it at once), remove the
+staging an earlier, interrupted run left beside or inside the output, and
 write under hidden ``*.partial-<hex>`` names that are renamed into place. The lock file is
 removed when the run ends, so a finished run leaves nothing but its output.
 """
@@ -14,12 +15,12 @@ import datetime as dt
 import os
 import shutil
 import socket
-import sys
 import uuid
 from collections.abc import Iterator
 from pathlib import Path
 
 from uwlpd.errors import ReleaseBusyError
+from uwlpd.store.lock import try_lock_file
 
 PARTIAL_INFIX = ".partial-"
 """Staging names are ``.<name>.partial-<hex>``."""
@@ -83,45 +84,21 @@ def output_lock(path: Path, what: str = "written") -> Iterator[None]:
         os.write(fd, f"{what} by pid {os.getpid()} on {socket.gethostname()} since {stamp}".encode())
         yield
     finally:
-        with contextlib.suppress(OSError):  # Windows cannot remove an open file: it is left, unlocked
+        with contextlib.suppress(OSError):  # already gone: nothing to remove
             os.unlink(lock)
         os.close(fd)
 
 
 def _acquire(lock: Path, path: Path, what: str) -> int:
-    while True:
-        fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
-        try:
-            _lock_fd(fd)
-        except OSError:
-            holder = _read_holder(fd)
-            os.close(fd)
-            raise ReleaseBusyError(f"{path} is being {holder} (lock {lock}); wait for it to end") from None
-        try:
-            same = os.fstat(fd).st_ino == os.stat(lock).st_ino
-        except FileNotFoundError:
-            same = False
-        if same:
-            return fd
-        os.close(fd)  # the previous holder removed this file as we opened it: take the new one
+    fd = try_lock_file(str(lock))
+    if fd is None:
+        raise ReleaseBusyError(f"{path} is being {_read_holder(lock)} (lock {lock}); wait for it to end")
+    return fd
 
 
-def _lock_fd(fd: int) -> None:
-    """Take an exclusive, non-blocking lock on ``fd``; raise ``OSError`` if another process holds it."""
-    if sys.platform == "win32":
-        import msvcrt
-
-        msvcrt.locking(fd, msvcrt.LK_NBLCK, 1)
-    else:
-        import fcntl
-
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-
-
-def _read_holder(fd: int) -> str:
+def _read_holder(lock: Path) -> str:
     try:
-        os.lseek(fd, 0, os.SEEK_SET)
-        text = os.read(fd, 200).decode(errors="replace").strip()
+        text = lock.read_bytes()[:200].decode(errors="replace").strip()
     except OSError:
         text = ""
     return text or "written by another process"

@@ -129,7 +129,7 @@ def acquire_lock(url: str | os.PathLike[str], *, wait_s: float = 0.0, token: str
         return _join(url, path, token)
     deadline = time.monotonic() + max(0.0, wait_s)
     while True:
-        fd = _try_lock(path)
+        fd = try_lock_file(path)
         if fd is not None:
             break
         if time.monotonic() >= deadline:
@@ -166,8 +166,12 @@ def holder(url: str | os.PathLike[str]) -> dict[str, Any] | None:
         os.close(fd)
 
 
-def _try_lock(path: str) -> int | None:
-    """An fd holding ``flock(LOCK_EX)`` on the file now at ``path``, or ``None`` if it is held."""
+def try_lock_file(path: str) -> int | None:
+    """An fd holding ``flock(LOCK_EX)`` on the file now at ``path``, or ``None`` if it is held.
+
+    The one way uwlpd locks a file (datasets here, release outputs in ``uwlpd.release.staging``):
+    the kernel frees the lock when its holder dies, and a file its holder removed as it let go
+    is never mistaken for the live one (the inode is compared after locking)."""
     os.makedirs(os.path.dirname(path), exist_ok=True)
     while True:
         fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
