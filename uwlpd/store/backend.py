@@ -16,7 +16,7 @@ from typing import Any, ClassVar, Protocol
 import numpy as np
 
 from uwlpd.errors import CorruptDataError, DatasetNotFoundError, UnsupportedBackendError
-from uwlpd.store.layout import COMPLETE_ATTR, PARTIAL_PREFIX, TRASH_PREFIX, ArraySpec, is_hidden
+from uwlpd.store.layout import COMMIT_ATTR, COMPLETE_ATTR, PARTIAL_PREFIX, TRASH_PREFIX, ArraySpec, is_hidden
 
 JSONDict = dict[str, Any]
 
@@ -89,8 +89,17 @@ class Backend(abc.ABC):
         """Names of the groups directly under ``group`` (hidden partial writes included)."""
 
     @abc.abstractmethod
+    def raw_group_attrs(self, path: str) -> JSONDict | None:
+        """Every attribute of the group at ``path``, its commit record included; ``None`` if there
+        is no such group."""
+
     def group_attrs(self, path: str) -> JSONDict | None:
-        """Attributes of the group at ``path``, ``None`` if there is no such group."""
+        """Attributes of the group at ``path`` without its commit record, ``None`` if there is no
+        such group."""
+        attrs = self.raw_group_attrs(path)
+        if attrs is not None:
+            attrs.pop(COMMIT_ATTR, None)
+        return attrs
 
     @abc.abstractmethod
     def set_group_attrs(self, path: str, attrs: JSONDict) -> None:
@@ -152,7 +161,8 @@ class Backend(abc.ABC):
     def commit_record(self, path: str) -> JSONDict | None:
         """The commit record of the group at ``path`` (:mod:`uwlpd.store.commit`); ``None``: none
         (a group written before format 1.3, or no such group)."""
-        return None
+        record = (self.raw_group_attrs(path) or {}).get(COMMIT_ATTR)
+        return record if isinstance(record, dict) else None
 
     def check_group(self, path: str, deep: bool = False) -> list[str]:
         """Problems of the stored bytes of a committed group against its record, naming files."""

@@ -285,19 +285,9 @@ class Hdf5Backend(Backend):
     def metadata_location(self, path: str) -> str:
         return f"{self.path}:/{path}"
 
-    def _raw_attrs(self, path: str) -> JSONDict | None:
+    def raw_group_attrs(self, path: str) -> JSONDict | None:
         node = self._file.get(path)
         return decode_attrs(node) if isinstance(node, h5py.Group) else None
-
-    def group_attrs(self, path: str) -> JSONDict | None:
-        attrs = self._raw_attrs(path)
-        if attrs is not None:
-            attrs.pop(COMMIT_ATTR, None)
-        return attrs
-
-    def commit_record(self, path: str) -> JSONDict | None:
-        record = (self._raw_attrs(path) or {}).get(COMMIT_ATTR)
-        return record if isinstance(record, dict) else None
 
     def check_group(self, path: str, deep: bool = False) -> list[str]:
         record = self.commit_record(path)

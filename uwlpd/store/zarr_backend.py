@@ -363,7 +363,7 @@ class ZarrBackend(Backend):
                                    "the file is damaged: restore it or re-write the group") from None
         return node
 
-    def _raw_attrs(self, path: str) -> JSONDict | None:
+    def raw_group_attrs(self, path: str) -> JSONDict | None:
         node = self._group(path)
         return dict(node.attrs) if node is not None else None
 
@@ -378,16 +378,6 @@ class ZarrBackend(Backend):
             )
         node = self._group(group)
         return sorted(node.group_keys()) if node is not None else []
-
-    def group_attrs(self, path: str) -> JSONDict | None:
-        attrs = self._raw_attrs(path)
-        if attrs is not None:
-            attrs.pop(COMMIT_ATTR, None)
-        return attrs
-
-    def commit_record(self, path: str) -> JSONDict | None:
-        record = (self._raw_attrs(path) or {}).get(COMMIT_ATTR)
-        return record if isinstance(record, dict) else None
 
     def stray_children(self, group: str) -> list[str]:
         if is_remote(self.url):
@@ -411,7 +401,7 @@ class ZarrBackend(Backend):
         node.attrs.put(attrs)
 
     def arrays(self, path: str) -> dict[str, ArrayHandle]:
-        raw = self._raw_attrs(path)
+        raw = self.raw_group_attrs(path)
         if raw is None:
             return {}
         if is_remote(self.url):
