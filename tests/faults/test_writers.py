@@ -85,11 +85,15 @@ def test_with_wait_both_writers_write(raw: tuple[list[Path], Path], tmp_path: Pa
     assert check_race(out, [], results) == sorted(p.name for p in recordings)
 
 
-def _wait_for(condition: object, proc: subprocess.Popen[str], seconds: float = 120) -> None:
+def _writing(recordings: list[Path], calibration: Path, out: Path,
+             seconds: float = 120) -> subprocess.Popen[str]:
+    """A ``uwlpd ingest`` of ``recordings`` into ``out``, once it is writing its first trial."""
+    trials = out / "trials"
+    proc = start("ingest", *map(str, recordings), "--calibration", str(calibration), "-o", str(out))
     deadline = time.monotonic() + seconds
     while time.monotonic() < deadline and proc.poll() is None:
-        if condition():  # type: ignore[operator]
-            return
+        if trials.is_dir() and any(n.startswith(".partial") for n in os.listdir(trials)):
+            return proc
         time.sleep(0.01)
     raise AssertionError(f"the writer ended (or took over {seconds} s) first: {proc.poll()}")
 
@@ -99,8 +103,7 @@ def test_resume_during_a_write_never_touches_the_writers_trials(raw: tuple[list[
     out = tmp_path / "ds.zarr"
     lock = Path(layout.lock_path(str(out)))
     trials = out / "trials"
-    writer = start("ingest", *map(str, recordings), "--calibration", str(calibration), "-o", str(out))
-    _wait_for(lambda: trials.is_dir() and any(n.startswith(".partial") for n in os.listdir(trials)), writer)
+    writer = _writing(recordings, calibration, out)
     partials = sorted(n for n in os.listdir(trials) if n.startswith(".partial"))
     with pytest.raises(DatasetLockedError, match=f"{LOCK_MESSAGE} {writer.pid} on "):  # at once, touching nothing
         ingest([str(p) for p in recordings], str(calibration), str(out), IngestOptions(resume=True))
@@ -115,9 +118,7 @@ def test_lock_of_a_killed_writer_is_taken_over(raw: tuple[list[Path], Path], tmp
     recordings, calibration = raw
     out = tmp_path / "ds.zarr"
     lock = Path(layout.lock_path(str(out)))
-    trials = out / "trials"
-    writer = start("ingest", *map(str, recordings), "--calibration", str(calibration), "-o", str(out))
-    _wait_for(lambda: trials.is_dir() and any(n.startswith(".partial") for n in os.listdir(trials)), writer)
+    writer = _writing(recordings, calibration, out)
     os.killpg(writer.pid, signal.SIGKILL)
     writer.wait()
     assert lock.exists() and f'"pid": {writer.pid}' in lock.read_text()  # left behind, naming the dead writer

@@ -21,23 +21,9 @@ from uwlpd.store.leftovers import find_leftovers
 from uwlpd.store.validate import validate_dataset
 
 from ..conftest import make_robot, tree_digest
+from .test_conformance import FailingArray
 
 FRAMES = 70  # two shards of SHARD_FRAMES (64): a failure can come after the first
-
-
-class FailingArray:
-    """Array-like that raises after ``ok_blocks`` blocks have been read."""
-
-    def __init__(self, data: np.ndarray, ok_blocks: int = 1) -> None:
-        self._data = data
-        self.shape, self.dtype = data.shape, data.dtype
-        self._left = ok_blocks
-
-    def __getitem__(self, key: Any) -> np.ndarray:
-        if self._left == 0:
-            raise RuntimeError("disk on fire")
-        self._left -= 1
-        return self._data[key]
 
 
 @pytest.fixture(params=[".zarr", ".h5"])
