@@ -4,6 +4,7 @@ killed, and nothing is left over."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import random
 import signal
@@ -33,9 +34,14 @@ def raw(tmp_path_factory: pytest.TempPathFactory) -> tuple[list[Path], Path]:
 
 
 def written_so_far(root: Path) -> int:
-    """Trial entries (finished or being written) under ``root``: the dataset's, or an HDF5 run's
-    Zarr stage beside it."""
-    return sum(len(os.listdir(t)) for t in root.rglob("trials") if t.is_dir())
+    """Trial entries (finished or being written) of the run writing under ``root``: the Zarr
+    dataset's ``trials/``, or that of an HDF5 run's Zarr stage beside its file. The run renames
+    entries as it goes, so a folder that vanishes while it is listed counts as empty."""
+    count = 0
+    for trials in [*root.glob("*.zarr/trials"), *root.glob(".*/stage.zarr/trials")]:
+        with contextlib.suppress(FileNotFoundError):
+            count += len(os.listdir(trials))
+    return count
 
 
 def kill_at_a_seeded_moment(proc: subprocess.Popen[str], root: Path, rng: random.Random,
