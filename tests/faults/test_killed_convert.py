@@ -43,10 +43,11 @@ def test_killed_convert_leaves_nothing_and_a_rerun_completes(source: Path, tmp_p
             killed += 1
         proc.communicate()
         checked = runner.invoke(cli, ["validate", str(dest)])
-        if finished and proc.returncode == 0:
+        if (finished and proc.returncode == 0) or dest.exists():
+            # done, or killed after its rename into place: then it is the whole dataset
             assert checked.exit_code == 0, checked.output
             break
-        assert not dest.exists(), tree(tmp_path)  # nothing visible ...
+        # killed before the rename: nothing visible ...
         assert checked.exit_code == 1 and "no dataset at" in checked.stderr and "Traceback" not in checked.output
         left = [n for n in os.listdir(tmp_path) if n.startswith(".")]
         if left:  # ... and what is left is reported as incomplete
