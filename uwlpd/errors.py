@@ -374,6 +374,20 @@ class TrainingError(UwlpdError, ValueError):
     """A training run cannot start or go on: bad parameters, or nothing to train on."""
 
 
+class TrainingInterrupted(UwlpdError, RuntimeError):
+    """SIGINT or SIGTERM stopped a training run; a checkpoint of the last finished step was written.
+
+    Attributes:
+        step: steps done (the checkpoint's step).
+        checkpoint: path of that checkpoint.
+        signal_name: ``SIGINT`` or ``SIGTERM``.
+    """
+
+    def __init__(self, message: str, *, step: int, checkpoint: str, signal_name: str) -> None:
+        super().__init__(message)
+        self.step, self.checkpoint, self.signal_name = step, checkpoint, signal_name
+
+
 class RunDirError(TrainingError):
     """A run directory is missing, incomplete, already used, or does not match the run asked for."""
 

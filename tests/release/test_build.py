@@ -15,7 +15,7 @@ from uwlpd.release.hashing import FileTree, hash_files
 from uwlpd.release.manifest import MANIFEST_NAME
 from uwlpd.store.layout import trial_path
 
-from .conftest import SPLITS
+from .conftest import SPLITS, robot, write_dataset
 
 
 def test_release_layout_and_manifest(release: Path, dataset: Path) -> None:
@@ -85,3 +85,21 @@ def test_existing_output_is_refused(release: Path, dataset: Path) -> None:
     with pytest.raises(ReleaseExistsError, match="already exists"):
         build_release(dataset, release, "1.0.1", progress=False)
     assert json.loads((release / MANIFEST_NAME).read_text()) == before
+
+
+def test_the_card_says_which_robot_trials_are_synthetic(tmp_path: Path) -> None:
+    real = [robot("r0", 0), robot("r1", 1)]
+    synthetic = [({**m, "trial_id": f"s{i}", "synthetic": True}, a) for i, (m, a) in enumerate(real)]
+    cases = {"real": real, "synthetic": synthetic, "mixed": [real[0], synthetic[1]]}
+    cards = {}
+    for name, trials in cases.items():
+        write_dataset(tmp_path / f"{name}.zarr", trials)
+        build_release(tmp_path / f"{name}.zarr", tmp_path / name, "1.0.0", progress=False)
+        cards[name] = (tmp_path / name / "README.md").read_text()
+        collection = json.loads((tmp_path / name / "croissant.json").read_text())["rai:dataCollection"]
+        assert collection in cards[name]
+    assert "Real robot trials" in cards["real"] and "Synthetic robot trials" not in cards["real"]
+    assert "Synthetic robot trials" in cards["synthetic"] and "Real robot trials" not in cards["synthetic"]
+    assert "heated water" not in cards["synthetic"]
+    assert "1 of the 2 robot trials are real and 1 synthetic" in cards["mixed"]
+    assert "Simulated sequences" not in cards["real"]  # no sim trials in these releases

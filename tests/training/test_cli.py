@@ -3,8 +3,15 @@
 from __future__ import annotations
 
 import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
+import pytest
 from click.testing import CliRunner
 
 from uwlpd.cli.main import cli
@@ -33,6 +40,27 @@ def test_train_lowers_the_loss_and_resumes(dataset: Path, tmp_path: Path) -> Non
     assert len(losses) == 10 and losses[-1] < 0.7 * losses[0], losses
     code, stdout, _ = run(*args, "--steps", "11", "--resume")  # the device may change on resume (auto)
     assert code == 0 and "steps 10 -> 11" in stdout
+    # Resume needs no option but the run directory: the rest comes from run.json.
+    code, stdout, _ = run("train", "-o", out, "--steps", "12", "--resume")
+    assert code == 0 and "steps 11 -> 12" in stdout
+    stored = RunDir(out).read_info()
+    assert stored.params.lr == 1e-3 and stored.params.batch_size == 12 and stored.data.query == 'domain == "robot"'
+
+
+def test_resume_refuses_a_changed_option_naming_its_flag(dataset: Path, tmp_path: Path) -> None:
+    out = str(tmp_path / "run")
+    code, _, _ = run("train", str(dataset), "-o", out, "--pretrain-steps", "0", "--steps", "1", "--batch-size", "2",
+                     *FAST)
+    assert code == 0
+    for extra, flag in ((("--lr", "0.5"), "--lr 0.0001 -> 0.5"), (("--crop", "40"), "--crop 160 -> 40"),
+                        (("--query", "fill > 1"), "--query (not set) -> 'fill > 1'"),
+                        ((str(tmp_path / "other.zarr"),), "DATASET")):
+        code, _, stderr = run("train", "-o", out, "--steps", "2", "--resume", *extra)
+        assert code == 1 and flag in stderr and "Traceback" not in stderr, (extra, stderr)
+    code, _, stderr = run("train", "-o", str(tmp_path / "new"))
+    assert code == 2 and "DATASET" in stderr
+    code, _, stderr = run("train", "-o", str(tmp_path / "missing"), "--resume")
+    assert code == 1 and "not a run directory" in stderr
 
 
 def test_evaluate_writes_curves_for_a_run_and_the_baseline(dataset: Path, tmp_path: Path) -> None:
@@ -64,3 +92,42 @@ def test_user_errors_are_one_line(dataset: Path, tmp_path: Path) -> None:
     for args in cases:
         code, _, stderr = run(*args)
         assert code == 1 and stderr.startswith("error: ") and "Traceback" not in stderr, (args, stderr)
+
+
+def _wait_for(path: Path, proc: subprocess.Popen[bytes], timeout_s: float = 120.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not path.exists():
+        assert proc.poll() is None, "training ended before it was signalled"
+        assert time.monotonic() < deadline, f"{path} never appeared"
+        time.sleep(0.05)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("sig", "code", "workers"), [(signal.SIGTERM, 143, "0"), (signal.SIGINT, 130, "2")])
+def test_a_signal_saves_a_checkpoint_and_resume_continues(dataset: Path, tmp_path: Path, sig: signal.Signals,
+                                                          code: int, workers: str) -> None:
+    out = tmp_path / "run"
+    args = [sys.executable, "-m", "uwlpd.cli", "train", str(dataset), "-o", str(out), "--pretrain-steps", "0",
+            "--steps", "100000", "--batch-size", "2", "--checkpoint-every", "1000", "--size", "64x48",
+            "--threads", "1", "--log-every", "1", "--workers", workers]
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    try:
+        _wait_for(out / "metrics.jsonl", proc)
+        time.sleep(0.5)
+        os.killpg(proc.pid, sig)  # the whole group, as a terminal's Ctrl-C does: DataLoader workers too
+        _, stderr_bytes = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    stderr = stderr_bytes.decode()
+    assert proc.returncode == code, stderr
+    assert "Traceback" not in stderr and f"{sig.name} stopped training" in stderr
+    assert f"continue with: uwlpd train -o {out} --resume" in stderr
+    steps = RunDir(out).checkpoint_steps()
+    assert len(steps) == 1 and 0 < steps[0] < 1000, steps
+    # The checkpoint is the last finished step: the metrics log reaches exactly it.
+    assert max(int(r["step"]) for r in read_metrics(RunDir(out))) == steps[0]
+    # Not a terminal: the progress went to the log as lines (the first logged line at least).
+    assert re.search(r"train: step 1/100000 \(full\) loss \d+\.\d+, [\d.]+ steps/s, ETA ", stderr), stderr
+    code_, stdout, _ = run("train", "-o", str(out), "--steps", str(steps[0] + 1), "--resume", "--workers", "0")
+    assert code_ == 0 and f"steps {steps[0]} -> {steps[0] + 1}" in stdout

@@ -69,6 +69,14 @@ def synth() -> None:
 @click.option(
     "--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seed of the trial set."
 )
+@click.option(
+    "--targets",
+    type=click.Choice(["training", "unseen", "all"]),
+    default="training",
+    show_default=True,
+    help="Targets to draw: the paper's training targets, the four it holds out for testing "
+    "(blue_bowl, tan_bowl, gold_mug, teal_mug), or both.",
+)
 @phenomena_option
 @click.option("--no-phenomena", is_flag=True, help="Switch every phenomenon off.")
 @click.option(
@@ -87,6 +95,7 @@ def robot(
     frames: int,
     scale: float,
     seed: int,
+    targets: str,
     phenomena: tuple[str, ...],
     no_phenomena: bool,
     workers: int,
@@ -97,7 +106,7 @@ def robot(
 
     ph = _phenomena(phenomena, no_phenomena)
     params = [
-        _validated(partial(random_trial_params, i, seed, frames=frames, scale=scale, phenomena=ph))
+        _validated(partial(random_trial_params, i, seed, targets, frames=frames, scale=scale, phenomena=ph))
         for i in range(trials)
     ]
     for p in tqdm(params, desc="synth robot", unit="trial", disable=trials < 2):

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import logging
+import shlex
+import sys
 from typing import Any
 
 import click
@@ -15,22 +18,100 @@ _PARAM_OPTIONS = ("model", "inputs", "fusion", "target", "steps", "pretrain_step
                   "checkpoint_every", "keep_checkpoints", "log_every", "init_from", "device")
 
 
-def train_params(options: dict[str, Any]) -> Any:
-    """A :class:`~uwlpd.training.TrainParams` from the given (non-None) options; user error if invalid."""
-    from uwlpd.meta.base import format_validation_error
-    from uwlpd.training.config import TrainParams
+class _CurrentStderr(logging.StreamHandler):  # type: ignore[type-arg]
+    """Writes to whatever ``sys.stderr`` is when a record comes (it may be swapped after set-up)."""
 
+    def emit(self, record: logging.LogRecord) -> None:
+        self.stream = sys.stderr
+        super().emit(record)
+
+
+def log_progress_lines() -> None:
+    """Show the training loop's progress lines (INFO) on stderr, once per process."""
+    logger = logging.getLogger("uwlpd.training")
+    if not any(isinstance(h, _CurrentStderr) for h in logger.handlers):
+        handler = _CurrentStderr()
+        handler.setFormatter(logging.Formatter("%(asctime)s train: %(message)s", "%Y-%m-%d %H:%M:%S"))
+        logger.addHandler(handler)
+    if logger.getEffectiveLevel() > logging.INFO:
+        logger.setLevel(logging.INFO)
+
+
+def _given(options: dict[str, Any]) -> dict[str, Any]:
+    """The parameter fields the user typed (non-None options), ``size`` parsed."""
     fields = {k: options[k] for k in _PARAM_OPTIONS if options.get(k) is not None}
     if options.get("size"):
         fields["size"] = parse_size(options["size"])
+    return fields
+
+
+def train_params(options: dict[str, Any], base: dict[str, Any] | None = None) -> Any:
+    """A :class:`~uwlpd.training.TrainParams` from ``base`` updated with the given (non-None) options.
+
+    Raises:
+        UserError: the parameters are invalid.
+    """
+    from uwlpd.meta.base import format_validation_error
+    from uwlpd.training.config import TrainParams
+
     try:
-        return TrainParams(**fields)
+        return TrainParams(**{**(base or {}), **_given(options)})
     except ValidationError as exc:
         raise UserError(format_validation_error(exc, "training parameters")) from None
 
 
+def _flag(name: str) -> str:
+    """The command-line flag of the option whose parameter is ``name`` (``crop_px`` -> ``--crop``)."""
+    ctx = click.get_current_context()
+    for param in ctx.command.params:
+        if param.name == name and param.opts:
+            return max(param.opts, key=len)
+    return name
+
+
+def resumed_run(run_dir: str, dataset: str | None, selection: dict[str, Any], options: dict[str, Any]) -> Any:
+    """The stored run of ``run_dir`` with the options typed on the command line applied.
+
+    Only :data:`~uwlpd.training.config.RESUMABLE_CHANGES` may differ from the stored run; any other
+    option typed with a different value, or another dataset or selection, is an error naming it.
+
+    Returns:
+        (DataSelection, TrainParams) to resume with.
+
+    Raises:
+        UserError: no run there, or a changed option that a resumed run may not change.
+    """
+    from uwlpd.training.config import RESUMABLE_CHANGES
+    from uwlpd.training.rundir import RunDir
+
+    stored = RunDir(run_dir).read_info()
+    old = stored.params.model_dump()
+    changed = [k for k, v in _given(options).items()
+               if k not in RESUMABLE_CHANGES and _normal(v) != _normal(old[k])]
+    data = stored.data.model_dump()
+    typed = {"dataset": dataset, **selection}
+    changed += [k for k, v in typed.items() if v is not None and _normal(v) != _normal(data[k])]
+    if changed:
+        detail = "; ".join(f"{_flag(k) if k != 'dataset' else 'DATASET'} {_shown(data.get(k, old.get(k)))} "
+                           f"-> {_shown(typed.get(k, _given(options).get(k)))}" for k in changed)
+        allowed = ", ".join(sorted(_flag(k) for k in RESUMABLE_CHANGES))
+        raise UserError(f"--resume: {run_dir} was trained with other options ({detail}); a resumed run may "
+                        f"change only {allowed}. Leave the others out (they come from {run_dir}/run.json) "
+                        "or train into a new run directory")
+    return stored.data, train_params(options, old)
+
+
+def _shown(value: Any) -> str:
+    return "(not set)" if value is None else repr(value)
+
+
+def _normal(value: Any) -> Any:
+    """Lists and tuples compare alike (run.json stores tuples as lists)."""
+    return list(value) if isinstance(value, list | tuple) else value
+
+
 @click.command("train")
-@click.argument("dataset")
+@click.argument("dataset", required=False)
 @click.option("-o", "--output", "run_dir", required=True, type=click.Path(file_okay=False),
               help="Run directory (run.json, metrics.jsonl, checkpoints/).")
 @click.option("--model", type=click.Choice(["fcn", "mf-fcn", "lstm-fcn"]), default=None,
@@ -63,17 +144,36 @@ def train_params(options: dict[str, Any]) -> Any:
 @click.option("--keep", "keep_checkpoints", type=int, default=None, help="Checkpoints kept, 0 = all. [default: 3]")
 @click.option("--log-every", type=int, default=None, help="Steps per metrics line.  [default: 10]")
 @click.option("--init", "init_from", default=None, help="Start from the matching weights of this run or checkpoint.")
-@click.option("--resume", is_flag=True, help="Continue the run in RUN_DIR from its newest checkpoint.")
+@click.option("--resume", is_flag=True,
+              help="Continue the run in RUN_DIR from its newest checkpoint, with the options in its run.json "
+              "(DATASET may be left out; only --steps, --checkpoint-every, --keep, --log-every, --workers, "
+              "--threads and --device may change).")
 @handle_errors
-def train(dataset: str, run_dir: str, query: str | None, split: str | None, trials: tuple[str, ...],
+def train(dataset: str | None, run_dir: str, query: str | None, split: str | None, trials: tuple[str, ...],
           resume: bool, **options: Any) -> None:
-    """Train a network on DATASET (the paper's recipe by default) into a run directory."""
+    """Train a network on DATASET (the paper's recipe by default) into a run directory.
+
+    Ctrl-C (SIGINT) or SIGTERM stops after the step in progress and writes a checkpoint of it;
+    `uwlpd train -o RUN_DIR --resume` continues.
+    """
+    from uwlpd.errors import TrainingInterrupted
     from uwlpd.training.config import DataSelection
     from uwlpd.training.loop import train as run
 
-    params = train_params(options)
-    data = DataSelection(dataset=dataset, query=query, split=split, trials=trials or None)
-    result = run(data, run_dir, params, resume=resume)
+    selection = {"query": query, "split": split, "trials": trials or None}
+    if resume:
+        data, params = resumed_run(run_dir, dataset, selection, options)
+    elif dataset is None:
+        raise click.UsageError("Missing argument 'DATASET' (only --resume takes it from the run directory).")
+    else:
+        params = train_params(options)
+        data = DataSelection(dataset=dataset, **selection)
+    log_progress_lines()
+    try:
+        result = run(data, run_dir, params, resume=resume)
+    except TrainingInterrupted as stop:
+        click.echo(f"{stop}\ncontinue with: uwlpd train -o {shlex.quote(run_dir)} --resume", err=True)
+        raise SystemExit(130 if stop.signal_name == "SIGINT" else 143) from None
     if result.step == result.start_step:
         click.echo(f"{run_dir}: already trained to step {result.step}; raise --steps to train longer")
         return

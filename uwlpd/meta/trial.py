@@ -133,6 +133,10 @@ class _TrialMetaBase(StrictModel):
     trial_id: str = Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,127}$")
     calibration_id: str | None = Field(None, pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,127}$")
     description: str = ""
+    synthetic: bool = Field(
+        False, description="Made by a generator (`uwlpd synth robot`) rather than recorded: its thermal labels "
+        "come from simulated cameras."
+    )
     color_camera: CameraModel | None = None
     thermal_camera: CameraModel | None = None
     onset_frame: int | None = Field(

@@ -5,7 +5,7 @@ from __future__ import annotations
 from uwlpd import __version__
 from uwlpd.meta.version import FORMAT_VERSION
 from uwlpd.release.manifest import CROISSANT_NAME, MANIFEST_NAME, TRIALS_TABLE_NAME
-from uwlpd.release.summary import DATA_COLLECTION, LABELLING, LIMITATIONS, USE_CASES, ReleaseSummary
+from uwlpd.release.summary import LABELLING, LIMITATIONS, USE_CASES, ReleaseSummary, data_collection
 
 
 def render_card(summary: ReleaseSummary) -> str:
@@ -18,7 +18,7 @@ def render_card(summary: ReleaseSummary) -> str:
         _contents(summary),
         _splits(summary),
         _loading(summary),
-        "## Data collection\n\n" + DATA_COLLECTION,
+        "## Data collection\n\n" + data_collection(summary.rows),
         _labelling(summary),
         "## Uses and limitations\n\n" + "\n".join(f"- {u}" for u in USE_CASES) + "\n\nLimitations:\n\n"
         + "\n".join(f"- {lim}" for lim in LIMITATIONS),

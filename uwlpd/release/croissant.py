@@ -13,11 +13,11 @@ from typing import Any
 
 from uwlpd.release.manifest import CARD_NAME, TRIALS_TABLE_NAME, FileEntry
 from uwlpd.release.summary import (
-    DATA_COLLECTION,
     LABELLING,
     LIMITATIONS,
     USE_CASES,
     ReleaseSummary,
+    data_collection,
     table_columns,
 )
 from uwlpd.store.catalog import Scalar
@@ -181,7 +181,7 @@ def _rai(summary: ReleaseSummary) -> dict[str, Any]:
     if summary.steps:
         tools.append("steps: " + ", ".join(summary.steps))
     return {
-        "rai:dataCollection": DATA_COLLECTION,
+        "rai:dataCollection": data_collection(summary.rows),
         "rai:dataCollectionType": ["Experiments", "Simulation"],
         "rai:dataAnnotationProtocol": [LABELLING],
         "rai:dataAnnotationPlatform": ["Automatic (thermal camera); no human annotators"],

@@ -13,15 +13,50 @@ from uwlpd.store import layout
 from uwlpd.store.catalog import Scalar
 from uwlpd.store.dataset import Dataset
 
-DATA_COLLECTION = (
+ROBOT_COLLECTION = (
     "Real robot trials: a robot arm holding a source container (cup, bottle or mug) pre-filled with "
     "heated water pours into a target container by rotating its wrist, while a color+depth (RGB-D) "
     "camera and a thermal camera mounted just above it record the scene. The experimental variables "
     "(arm, source, target, fill, trajectory, motion, collection) were varied systematically; trials "
     "with an empty source are negative examples, and the test collection uses targets not seen in "
-    "training. Simulated sequences are rendered from a liquid simulator with the liquid's full state "
+    "training."
+)
+SYNTHETIC_COLLECTION = (
+    "Synthetic robot trials: made by uwlpd's generator (`uwlpd synth robot`), not recorded. A "
+    "simulated two-camera rig (color+depth and thermal, in the real rig's geometry) watches a rendered "
+    "source container pour warm water into a target container on a table, with simulated sensor "
+    "noise, timing jitter and dropped frames. Their labels come from the same thermal pipeline as "
+    "real trials, applied to the simulated thermal images."
+)
+SIM_COLLECTION = (
+    "Simulated sequences are rendered from a liquid simulator with the liquid's full state "
     "known, over varied containers, textures, camera poses and background videos."
 )
+DATA_COLLECTION = f"{ROBOT_COLLECTION} {SIM_COLLECTION}"
+"""The collection text of the UW Liquid Pouring Dataset itself (real robot trials and simulation)."""
+
+
+def data_collection(rows: list[dict[str, Scalar]]) -> str:
+    """The data-collection text for a release's catalog rows.
+
+    Robot trials whose metadata says ``synthetic: true`` are described as synthetic; a release
+    with both kinds says how many of each.
+    """
+    robot = [r for r in rows if r.get("domain") == "robot"]
+    synthetic = sum(1 for r in robot if r.get("synthetic") is True)
+    parts = []
+    if synthetic and synthetic < len(robot):
+        parts.append(f"{len(robot) - synthetic} of the {len(robot)} robot trials are real and {synthetic} "
+                     "synthetic (catalog field `synthetic`).")
+    if synthetic < len(robot) or not rows:
+        parts.append(ROBOT_COLLECTION)
+    if synthetic:
+        parts.append(SYNTHETIC_COLLECTION)
+    if any(r.get("domain") == "sim" for r in rows) or not rows:
+        parts.append(SIM_COLLECTION)
+    return "\n\n".join(parts)
+
+
 LABELLING = (
     "Robot liquid labels are made automatically from the thermal camera: thermal frames are "
     "registered to the color image with a calibrated 2x3 affine (checkerboard corners seen by both "

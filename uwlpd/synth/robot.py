@@ -218,6 +218,7 @@ class TrialRenderer:
             "domain": "robot",
             "variables": p.variables.model_dump(mode="json"),
             "description": f"uwlpd synthetic robot trial (seed {p.seed}; phenomena: {on})",
+            "synthetic": True,
             "color_camera": self.rig.color.model.model_dump(mode="json"),
             "thermal_camera": self.rig.thermal.model.model_dump(mode="json"),
         }
@@ -352,15 +353,30 @@ def _record(
 
 TRAINING_TARGETS = tuple(str(t) for t in ROBOT_VOCABULARY["target"] if t not in UNSEEN_TEST_TARGETS)
 
+TARGET_SETS: dict[str, tuple[str, ...]] = {
+    "training": TRAINING_TARGETS,
+    "unseen": UNSEEN_TEST_TARGETS,
+    "all": TRAINING_TARGETS + UNSEEN_TEST_TARGETS,
+}
+"""Targets a random trial set draws from: the paper's training targets, the four it holds out for
+testing (:data:`~uwlpd.meta.vocab.UNSEEN_TEST_TARGETS`), or both."""
 
-def random_trial_params(index: int, seed: int, **overrides: object) -> RobotTrialParams:
+
+def random_trial_params(index: int, seed: int, targets: str = "training", **overrides: object) -> RobotTrialParams:
     """Trial ``index`` of a seeded random set: variables drawn from the robot vocabulary.
 
     Args:
         index: position in the set; the trial id is ``synth-<seed>-<index>``.
         seed: seed of the whole set.
+        targets: which targets to draw from, a key of :data:`TARGET_SETS` (default the training
+            targets; ``unseen`` makes a held-out test set).
         **overrides: any :class:`RobotTrialParams` field (``frames``, ``scale``, ``phenomena``, ...).
+
+    Raises:
+        SynthError: ``targets`` is not a key of :data:`TARGET_SETS`.
     """
+    if targets not in TARGET_SETS:
+        raise SynthError(f"unknown target set {targets!r}; choose one of {', '.join(TARGET_SETS)}")
     rng = np.random.default_rng([seed, index])
 
     def pick(values: tuple[object, ...]) -> object:
@@ -369,7 +385,7 @@ def random_trial_params(index: int, seed: int, **overrides: object) -> RobotTria
     variables = RobotVariables(
         arm=str(pick(ROBOT_VOCABULARY["arm"])),
         source=str(pick(ROBOT_VOCABULARY["source"])),
-        target=str(pick(TRAINING_TARGETS)),
+        target=str(pick(TARGET_SETS[targets])),
         fill=int(str(pick(ROBOT_VOCABULARY["fill"]))),
         trajectory=str(pick(("partial", "hold", "dump"))),
         motion=str(pick(ROBOT_VOCABULARY["motion"])),

@@ -7,17 +7,29 @@ optimizer state, step counter). ``resume=True`` continues a run from its newest 
 same step counter, optimizer state and sample order (:mod:`uwlpd.training.batches`), so a run
 stopped and resumed ends with the same weights as one that was never stopped. Lines of
 ``metrics.jsonl`` after that checkpoint are dropped before they are redone.
+
+SIGINT (Ctrl-C) or SIGTERM stops a run after the step in progress: it writes a checkpoint of
+that step and raises :class:`~uwlpd.errors.TrainingInterrupted`, so ``resume=True`` continues
+from where it stopped. Progress goes to a tqdm bar on a terminal; otherwise lines of step,
+phase, loss, steps/s and ETA are logged (``uwlpd.training.loop`` logger, INFO) at the metrics
+lines, at most one per :data:`LOG_INTERVAL_S`, plus the first and the last.
 """
 
 from __future__ import annotations
 
+import logging
 import os
+import signal
+import sys
+import threading
 import time
-from dataclasses import dataclass
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from uwlpd.errors import RunDirError, TrainingError, require
+from uwlpd.errors import RunDirError, TrainingError, TrainingInterrupted, require
 from uwlpd.loaders.selection import select_trials
 from uwlpd.store.dataset import open_dataset
 from uwlpd.training.config import DataSelection, Phase, TrainParams
@@ -42,6 +54,11 @@ from uwlpd.training.batches import phase_dataset, phase_loader, train_step  # no
 from uwlpd.training.device import resolve_device, to_device  # noqa: E402
 
 CHECKPOINT_FORMAT = "uwlpd-checkpoint-1"
+
+LOG_INTERVAL_S = 30.0
+"""Least seconds between two logged progress lines when stderr is not a terminal."""
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -169,9 +186,15 @@ class _Session:
     optimizer: torch.optim.Optimizer
     tracker: _Tracker
     device: torch.device
+    lines: _ProgressLines
+    stop: _StopSignal = field(default_factory=lambda: _StopSignal())
 
     def run_phases(self, start: int, bar: Any) -> int:
-        """Train from step ``start`` to the end; returns the steps done."""
+        """Train from step ``start`` to the end; returns the steps done.
+
+        Raises:
+            TrainingInterrupted: a stop signal came; the step in progress was finished and saved.
+        """
         p, done = self.params, start
         self.model.train()
         for phase, begin, end in p.phases():
@@ -179,22 +202,103 @@ class _Session:
                 continue
             samples = phase_dataset(p, self.dataset, self.trial_ids, phase)
             pin = self.device.type == "cuda"
-            for batch in phase_loader(p, samples, phase, done - begin, end - done, pin_memory=pin):
-                loss, liquid = train_step(self.model, self.optimizer, p, to_device(batch, self.device))
-                done += 1
-                self.tracker.add(loss, liquid, int(batch["target"].shape[0]))
-                bar.update()
-                bar.set_postfix(phase=phase, loss=f"{loss:.4f}")
-                self._record(done, phase, done == end)
+            batches = phase_loader(p, samples, phase, done - begin, end - done, pin_memory=pin)
+            try:
+                for batch in batches:
+                    loss, liquid = train_step(self.model, self.optimizer, p, to_device(batch, self.device))
+                    done += 1
+                    self.tracker.add(loss, liquid, int(batch["target"].shape[0]))
+                    bar.update()
+                    bar.set_postfix(phase=phase, loss=f"{loss:.4f}")
+                    self._record(done, phase, done == end)
+                    if self.stop.name:
+                        break
+            except Exception:
+                # Ctrl-C reaches the whole process group: a loader whose workers it stopped
+                # fails, and that failure is the stop.
+                if not self.stop.name:
+                    raise
+            if self.stop.name and done < p.total_steps:
+                self._interrupt(done, phase)
         return done
 
     def _record(self, done: int, phase: Phase, phase_end: bool) -> None:
         p = self.params
         if done % p.log_every == 0 or phase_end:
-            append_metrics(self.run, self.tracker.row(done, phase))
+            row = self.tracker.row(done, phase)
+            append_metrics(self.run, row)
+            self.lines.maybe_log(row, last=done == p.total_steps)
         if done % p.checkpoint_every == 0 or phase_end:
-            state = _checkpoint_state(done, phase, self.model, self.optimizer, p)
-            save_checkpoint(self.run, done, state, p.keep_checkpoints)
+            self._save(done, phase)
+
+    def _save(self, done: int, phase: Phase) -> Path:
+        state = _checkpoint_state(done, phase, self.model, self.optimizer, self.params)
+        return save_checkpoint(self.run, done, state, self.params.keep_checkpoints)
+
+    def _interrupt(self, done: int, phase: Phase) -> None:
+        path = self.run.checkpoint(done)
+        if not path.is_file():
+            path = self._save(done, phase)
+        raise TrainingInterrupted(
+            f"{self.stop.name} stopped training of {self.run.path} at step {done} of {self.params.total_steps}; "
+            f"checkpoint {path} written", step=done, checkpoint=str(path), signal_name=self.stop.name)
+
+
+class _StopSignal:
+    """Which stop signal (SIGINT, SIGTERM) arrived, if any."""
+
+    def __init__(self) -> None:
+        self.name = ""
+
+    @contextmanager
+    def catching(self) -> Iterator[None]:
+        """Record SIGINT and SIGTERM instead of dying, while inside (main thread only)."""
+        if threading.current_thread() is not threading.main_thread():
+            yield
+            return
+        signals = (signal.SIGINT, signal.SIGTERM)
+        previous = {s: signal.getsignal(s) for s in signals}
+
+        def note(signum: int, _frame: object) -> None:
+            self.name = signal.Signals(signum).name
+
+        for s in signals:
+            signal.signal(s, note)
+        try:
+            yield
+        finally:
+            for s, handler in previous.items():
+                signal.signal(s, handler)
+
+
+class _ProgressLines:
+    """Progress as log lines, for runs whose stderr is not a terminal (logs, CI, batch jobs)."""
+
+    def __init__(self, total: int, start: int, enabled: bool) -> None:
+        self.total, self.start, self.enabled = total, start, enabled
+        self.begin = time.perf_counter()
+        self.last: float | None = None
+
+    def maybe_log(self, row: dict[str, Any], *, last: bool) -> None:
+        now = time.perf_counter()
+        if not self.enabled or (self.last is not None and now - self.last < LOG_INTERVAL_S and not last):
+            return
+        self.last = now
+        step = int(row["step"])
+        rate = (step - self.start) / max(now - self.begin, 1e-9)
+        eta = (self.total - step) / rate if rate > 0 else float("inf")
+        log.info("step %d/%d (%s) loss %.4f, %.2f steps/s, ETA %s", step, self.total, row["phase"],
+                 row["loss"], rate, _duration(eta))
+
+
+def _duration(seconds: float) -> str:
+    """``1h02m``, ``3m05s`` or ``12s``."""
+    if seconds == float("inf"):
+        return "unknown"
+    s = round(seconds)
+    if s >= 3600:
+        return f"{s // 3600}h{s % 3600 // 60:02d}m"
+    return f"{s // 60}m{s % 60:02d}s" if s >= 60 else f"{s}s"
 
 
 def train(data: DataSelection, run_dir: str | os.PathLike[str], params: TrainParams | None = None, *,
@@ -206,12 +310,13 @@ def train(data: DataSelection, run_dir: str | os.PathLike[str], params: TrainPar
         run_dir: the run directory (created; see :mod:`uwlpd.training.rundir`).
         params: :class:`TrainParams` (default: the paper's recipe).
         resume: continue the run in ``run_dir`` from its newest checkpoint.
-        progress: show a tqdm progress bar (hidden when not on a terminal).
+        progress: show a tqdm progress bar on a terminal, or log progress lines elsewhere.
 
     Raises:
         RunDirError: ``run_dir`` holds a run and ``resume`` is false, or the stored run differs.
         TrainingError: no trials, nothing fits, or ``params.device`` is not on this machine.
         LoaderError: the trials cannot give samples (e.g. all shorter than a window).
+        TrainingInterrupted: SIGINT or SIGTERM came; the last finished step was saved.
     """
     p = params or TrainParams()
     started = time.perf_counter()
@@ -231,8 +336,9 @@ def train(data: DataSelection, run_dir: str | os.PathLike[str], params: TrainPar
         _restore(run, start, model, optimizer)
     elif p.init_from:
         init_weights(model, p.init_from)
-    session = _Session(run, p, data.dataset, trial_ids, model, optimizer, _Tracker(p.lr), device)
-    with tqdm(total=p.total_steps, initial=start, desc=f"train {p.model}", unit="step",
-              disable=None if progress else True) as bar:
+    lines = _ProgressLines(p.total_steps, start, enabled=progress and not sys.stderr.isatty())
+    session = _Session(run, p, data.dataset, trial_ids, model, optimizer, _Tracker(p.lr), device, lines)
+    with session.stop.catching(), tqdm(total=p.total_steps, initial=start, desc=f"train {p.model}",
+                                       unit="step", disable=None if progress else True) as bar:
         step = session.run_phases(start, bar)
     return TrainResult(run.path, start, step, session.tracker.last_loss, time.perf_counter() - started)
