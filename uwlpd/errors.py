@@ -347,6 +347,10 @@ class CalibrationError(UwlpdError, ValueError):
     report: Any = None
 
 
+class UnlockedDatasetWarning(UwlpdWarning):
+    """A writer goes on without the dataset's lock: its store offers no conditional create."""
+
+
 class CalibrationWarning(UwlpdWarning):
     """A calibration was computed but something about it is weak (a lens from few or alike views)."""
 

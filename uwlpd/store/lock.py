@@ -15,8 +15,9 @@ still held with that token.
 Whoever takes the lock afresh removes what interrupted writes left behind
 (:func:`uwlpd.store.leftovers.remove_leftovers`) before writing anything.
 
-Remote (fsspec) datasets have no lock: object stores offer no such primitive to uwlpd here, so
-the single-writer rule is the user's to keep there (docs/reliability.md).
+Remote (fsspec) datasets are locked by a lock object made with the store's conditional create
+and kept alive by a lease (:mod:`uwlpd.store.remote_lock`); a store without conditional create
+is written unlocked, with a warning (docs/reliability.md).
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ from uwlpd.errors import DatasetLockedError
 from uwlpd.store import layout
 from uwlpd.store.backend import is_remote, local_path
 from uwlpd.store.leftovers import remove_leftovers
+from uwlpd.store.remote_lock import RemoteLease, acquire_remote, join_remote, lock_url, remote_holder
 
 POLL_S = 0.05
 """How often a waiting writer tries the lock again, s."""
@@ -49,6 +51,7 @@ class _Held:
     fd: int
     token: str
     count: int
+    lease: RemoteLease | None = None
 
 
 _held: dict[str, _Held] = {}
@@ -61,7 +64,8 @@ class DatasetLock:
 
     Attributes:
         url: the dataset.
-        path: the lock file (``None``: a remote dataset, not locked).
+        path: the lock file, or a remote dataset's lock object (``None``: a remote dataset whose
+            store offers no conditional create, not locked).
         token: the run's token; worker processes join the lock with it.
         fresh: this call took the lock (not shared with a writer of this process, not joined).
         took_over: what the lock file said about a previous holder that died holding it.
@@ -90,6 +94,9 @@ class DatasetLock:
             if held.count > 0:
                 return
             del _held[self.path]
+            if held.lease is not None:
+                held.lease.release()
+                return
             with contextlib.suppress(FileNotFoundError):
                 os.unlink(self.path)  # before unlocking: a waiter that locked the old file retries
             os.close(held.fd)
@@ -118,7 +125,7 @@ def acquire_lock(url: str | os.PathLike[str], *, wait_s: float = 0.0, token: str
     """
     url = os.fspath(url)
     if is_remote(url):
-        return DatasetLock(url, None, token or uuid.uuid4().hex, _owned=False)
+        return _acquire_remote(url, wait_s, token)
     path = layout.lock_path(local_path(url))
     with _registry:
         held = _held.get(path)
@@ -148,11 +155,30 @@ def acquire_lock(url: str | os.PathLike[str], *, wait_s: float = 0.0, token: str
     return lock
 
 
+def _acquire_remote(url: str, wait_s: float, token: str | None) -> DatasetLock:
+    """:func:`acquire_lock` for an fsspec URL: the lock object and its lease."""
+    path = lock_url(url)
+    with _registry:
+        held = _held.get(path)
+        if held is not None and (token is None or token == held.token):
+            held.count += 1
+            return DatasetLock(url, path, held.token)
+    if token is not None:
+        join_remote(url, token)
+        return DatasetLock(url, path, token, _owned=False)
+    lease = acquire_remote(url, wait_s)
+    if lease is None:
+        return DatasetLock(url, None, uuid.uuid4().hex, _owned=False)
+    with _registry:
+        _held[path] = _Held(-1, lease.token, 1, lease)
+    return DatasetLock(url, path, lease.token, fresh=True, took_over=lease.took_over)
+
+
 def holder(url: str | os.PathLike[str]) -> dict[str, Any] | None:
     """What the lock file of ``url`` says about the writer holding it; ``None`` if nobody does."""
     url = os.fspath(url)
     if is_remote(url):
-        return None
+        return remote_holder(url)
     path = layout.lock_path(local_path(url))
     try:
         fd = os.open(path, os.O_RDONLY)
