@@ -21,6 +21,22 @@ class UwlpdWarning(UserWarning):
 # --- metadata ---------------------------------------------------------------------------
 
 
+class ParamsError(UwlpdError, ValueError):
+    """Parameters of a step (``*Params``: training, ground truth, synth, calibration, ...) are invalid.
+
+    The message names every bad field and what is wrong with it.
+
+    Attributes:
+        what: whose parameters (``"training parameters"``).
+        problems: (field, what is wrong) per problem; the field is dotted for nested values and
+            empty for a problem of the whole (a check across fields).
+    """
+
+    def __init__(self, message: str, what: str = "parameters", problems: tuple[tuple[str, str], ...] = ()) -> None:
+        super().__init__(message)
+        self.what, self.problems = what, problems
+
+
 class MetadataError(UwlpdError, ValueError):
     """Metadata (TrialMeta, DatasetInfo, ...) failed validation."""
 

@@ -13,7 +13,7 @@ torch = pytest.importorskip("torch")
 from torch.utils.data import DataLoader  # noqa: E402
 
 import uwlpd  # noqa: E402
-from uwlpd.errors import LoaderError  # noqa: E402
+from uwlpd.errors import LoaderError, ParamsError  # noqa: E402
 from uwlpd.loaders import FrameDataset, LoaderParams, SequenceDataset  # noqa: E402
 
 from .conftest import SIZE, make_dataset  # noqa: E402
@@ -75,7 +75,7 @@ def test_selection_by_query(dataset: Path) -> None:
     assert ds.trial_ids == ["r1"]
     with pytest.raises(LoaderError):
         FrameDataset(dataset, ["nope"])
-    with pytest.raises(LoaderError):
+    with pytest.raises(ParamsError, match="invalid loader parameters:\n  late fusion needs two inputs"):
         FrameDataset(dataset, inputs="rgb", fusion="late")
 
 

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import pytest
-from pydantic import ValidationError
 
+from uwlpd.errors import ParamsError
 from uwlpd.training import PAPER_BATCH, TrainParams
 
 
@@ -29,5 +29,5 @@ def test_phases_split_the_step_counter() -> None:
     {"pretrain_steps": 0, "steps": 0}, {"lr": 0}, {"model": "unet"},
 ])
 def test_bad_parameters_are_refused(fields: dict[str, object]) -> None:
-    with pytest.raises(ValidationError):
+    with pytest.raises(ParamsError, match="invalid training parameters"):
         TrainParams(**fields)  # type: ignore[arg-type]

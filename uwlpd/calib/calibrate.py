@@ -16,10 +16,10 @@ import re
 import warnings
 import zipfile
 from collections.abc import Callable, Iterable, Mapping
-from typing import Literal
+from typing import ClassVar, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import ConfigDict, Field
 
 from uwlpd import __version__
 from uwlpd.calib.detect import find_corners, find_thermal_corners, orient_like, to_gray_u8
@@ -27,7 +27,7 @@ from uwlpd.calib.fit import MapFit, fit_frames, views_spread_px
 from uwlpd.calib.lens import DISTORTION_LENGTHS, estimate_lens
 from uwlpd.calib.sources import BoardFrame, board_frames
 from uwlpd.errors import CalibrationError, CalibrationWarning
-from uwlpd.meta.base import validate_model
+from uwlpd.meta.base import ParamsModel, validate_model
 from uwlpd.meta.calibration import (
     MAPPINGS,
     BoardSpec,
@@ -48,10 +48,11 @@ Camera = Literal["color", "thermal"]
 CAMERAS: tuple[Camera, Camera] = ("color", "thermal")
 
 
-class CalibrationParams(BaseModel):
+class CalibrationParams(ParamsModel):
     """Options of :func:`calibrate`, with their defaults."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
+    what: ClassVar[str] = "calibration parameters"
 
     board: BoardSpec = Field(default_factory=BoardSpec, description="Inner corners of the board.")
     min_frames: int = Field(3, ge=1, description="Fewest views with the board in both cameras.")

@@ -7,6 +7,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from uwlpd.errors import CalibrationError
 from uwlpd.meta.geometry import ThermalMap
 from uwlpd.recordings.sync import Reindexed
 
@@ -94,7 +95,7 @@ class BoxRegistration:
     def __init__(self, frame: np.ndarray, depth_mm: np.ndarray, thermal_map: ThermalMap,
                  box: tuple[int, int, int, int]) -> None:
         if thermal_map.parallax is None or thermal_map.reference_depth_m is None:
-            raise ValueError("BoxRegistration needs a calibration with its parallax")
+            raise CalibrationError("BoxRegistration needs a calibration with its parallax (boards at several depths)")
         x0, y0, x1, y1 = box
         u = np.arange(x0, x1, dtype=np.float32)[None, :]
         v = np.arange(y0, y1, dtype=np.float32)[:, None]

@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 
 import click
-from pydantic import ValidationError
 from tqdm import tqdm
 
 from uwlpd.cli.common import UserError, handle_errors
@@ -40,17 +39,13 @@ def evaluate(source: str, dataset: str, output: str, query: str | None, split: s
              trials: tuple[str, ...], slack: str, size: str | None, step: int | None, device: str) -> None:
     """Evaluate SOURCE (a run directory, or `baseline`) on DATASET."""
     from uwlpd.loaders.selection import select_trials
-    from uwlpd.meta.base import format_validation_error
     from uwlpd.store.dataset import open_dataset
     from uwlpd.training.config import DataSelection
     from uwlpd.training.runner import EvalParams, write_evaluation
     from uwlpd.training.runner import evaluate as run
 
-    try:
-        params = EvalParams(slacks_px=parse_slacks(slack), size=parse_size(size) if size else None, step=step,
-                            device=device)
-    except ValidationError as exc:
-        raise UserError(format_validation_error(exc, "evaluation parameters")) from None
+    params = EvalParams(slacks_px=parse_slacks(slack), size=parse_size(size) if size else None, step=step,
+                        device=device)
     data = DataSelection(dataset=dataset, query=query, split=split, trials=trials or None)
     with open_dataset(dataset) as ds:
         total = len(select_trials(ds, data.trials, query, split))

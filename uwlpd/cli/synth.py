@@ -3,17 +3,13 @@
 from __future__ import annotations
 
 import os
-from collections.abc import Callable
-from functools import partial
 from pathlib import Path
 from typing import TypeVar
 
 import click
-from pydantic import ValidationError
 from tqdm import tqdm
 
 from uwlpd.cli.common import UserError, handle_errors
-from uwlpd.meta.base import format_validation_error
 from uwlpd.synth.scene import Phenomena
 from uwlpd.synth.writers import WRITERS
 
@@ -35,14 +31,6 @@ def _phenomena(names: tuple[str, ...], none: bool) -> Phenomena:
     if none:
         return Phenomena.from_names([])
     return Phenomena.from_names(list(names)) if names else Phenomena()
-
-
-def _validated(build: Callable[[], T]) -> T:
-    """Call ``build()``; pydantic errors become clean user errors."""
-    try:
-        return build()
-    except ValidationError as exc:
-        raise UserError(format_validation_error(exc, "synth parameters")) from None
 
 
 @click.group("synth")
@@ -105,10 +93,7 @@ def robot(
     from uwlpd.synth import random_trial_params, write_robot_trial
 
     ph = _phenomena(phenomena, no_phenomena)
-    params = [
-        _validated(partial(random_trial_params, i, seed, targets, frames=frames, scale=scale, phenomena=ph))
-        for i in range(trials)
-    ]
+    params = [random_trial_params(i, seed, targets, frames=frames, scale=scale, phenomena=ph) for i in range(trials)]
     for p in tqdm(params, desc="synth robot", unit="trial", disable=trials < 2):
         path = write_robot_trial(out, p, fmt, overwrite=overwrite, workers=workers)
         click.echo(str(path))
@@ -156,24 +141,21 @@ def calibration(
     overwrite: bool,
 ) -> None:
     """Write a checkerboard calibration recording under OUT."""
-    from uwlpd.meta import BoardSpec
     from uwlpd.synth import BoardRecordingParams, write_calibration_recording
 
     try:
         cols, rows = (int(v) for v in board.lower().split("x"))
     except ValueError:
         raise UserError(f"--board {board!r} is not COLSxROWS, e.g. 9x6") from None
-    params = _validated(
-        lambda: BoardRecordingParams(
-            recording_id=recording_id,
-            board=BoardSpec(cols=cols, rows=rows),
-            square_m=square_m,
-            poses=poses,
-            scale=scale,
-            seed=seed,
-            depth=not no_depth,
-            thermal_k1=thermal_k1,
-        )
+    params = BoardRecordingParams(
+        recording_id=recording_id,
+        board={"cols": cols, "rows": rows},
+        square_m=square_m,
+        poses=poses,
+        scale=scale,
+        seed=seed,
+        depth=not no_depth,
+        thermal_k1=thermal_k1,
     )
     click.echo(str(write_calibration_recording(out, params, fmt, overwrite=overwrite)))
 
@@ -197,15 +179,9 @@ def sim(out: Path, renders: int, frames: int, size: str, seed: int, overwrite: b
     except ValueError:
         raise UserError(f"--size {size!r} is not WIDTHxHEIGHT, e.g. 400x300") from None
     for i in tqdm(range(renders), desc="synth sim", unit="render", disable=renders < 2):
-        build = partial(
-            SimRenderParams,
-            variables=random_sim_variables(i, seed),
-            frames=frames,
-            width=width,
-            height=height,
-            seed=seed + i,
+        params = SimRenderParams(
+            variables=random_sim_variables(i, seed), frames=frames, width=width, height=height, seed=seed + i
         )
-        params = _validated(build)
         click.echo(str(write_sim_render(out, params, overwrite=overwrite)))
 
 
@@ -228,7 +204,7 @@ def preview(out: Path, seed: int, index: int, frames: int, phenomena: tuple[str,
     from uwlpd.viz.synth import write_contact_sheet
 
     ph = _phenomena(phenomena, False)
-    params = _validated(lambda: random_trial_params(index, seed, frames=frames, phenomena=ph))
+    params = random_trial_params(index, seed, frames=frames, phenomena=ph)
     click.echo(str(write_contact_sheet(out, params)))
 
 

@@ -8,9 +8,8 @@ import sys
 from typing import Any
 
 import click
-from pydantic import ValidationError
 
-from uwlpd.cli.common import UserError, handle_errors
+from uwlpd.cli.common import UserError, handle_errors, option_flag
 from uwlpd.cli.sim import parse_size
 
 _PARAM_OPTIONS = ("model", "inputs", "fusion", "target", "steps", "pretrain_steps", "batch_size", "lr",
@@ -49,24 +48,15 @@ def train_params(options: dict[str, Any], base: dict[str, Any] | None = None) ->
     """A :class:`~uwlpd.training.TrainParams` from ``base`` updated with the given (non-None) options.
 
     Raises:
-        UserError: the parameters are invalid.
+        ParamsError: the parameters are invalid.
     """
-    from uwlpd.meta.base import format_validation_error
     from uwlpd.training.config import TrainParams
 
-    try:
-        return TrainParams(**{**(base or {}), **_given(options)})
-    except ValidationError as exc:
-        raise UserError(format_validation_error(exc, "training parameters")) from None
+    return TrainParams(**{**(base or {}), **_given(options)})
 
 
 def _flag(name: str) -> str:
-    """The command-line flag of the option whose parameter is ``name`` (``crop_px`` -> ``--crop``)."""
-    ctx = click.get_current_context()
-    for param in ctx.command.params:
-        if param.name == name and param.opts:
-            return max(param.opts, key=len)
-    return name
+    return option_flag(name) or name
 
 
 def resumed_run(run_dir: str, dataset: str | None, selection: dict[str, Any], options: dict[str, Any]) -> Any:

@@ -2,16 +2,21 @@
 
 from __future__ import annotations
 
-from pydantic import BaseModel, ConfigDict, Field
+from typing import ClassVar
+
+from pydantic import ConfigDict, Field
+
+from uwlpd.meta.base import ParamsModel
 
 
-class GroundTruthParams(BaseModel):
+class GroundTruthParams(ParamsModel):
     """Every knob of the thermal ground truth (DESIGN.md, "Ground truth").
 
     All values go into each trial's provenance (``provenance.groundtruth``).
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
+    what: ClassVar[str] = "ground-truth parameters"
 
     threshold: float = Field(0.6, gt=0, lt=1, description="Normalized temperature above which a pixel is liquid.")
     onset_c: float = Field(

@@ -32,16 +32,17 @@ import re
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import cv2
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import ConfigDict, Field
 
 from uwlpd import __version__
 from uwlpd.errors import ShapeError, SimIngestError, SynthError
 from uwlpd.ingest.batch import IngestOptions, Progress, ingest_sources
 from uwlpd.ingest.sources import ConvertedTrial, IngestReport
+from uwlpd.meta.base import ParamsModel
 from uwlpd.meta.dataset import DatasetInfo
 from uwlpd.meta.trial import InputDigest, Provenance, Quality, SimTrialMeta, SimVariables
 
@@ -57,7 +58,7 @@ LIP_COLUMNS = ("x_px", "y_px", "x_m", "y_m", "z_m")
 _FRAME_RE = re.compile(r"^(data|ground_truth)(\d+)\.png$")
 
 
-class SimIngestParams(BaseModel):
+class SimIngestParams(ParamsModel):
     """Options of :func:`ingest_sim` (the ``uwlpd ingest-sim`` flags).
 
     Attributes:
@@ -71,6 +72,7 @@ class SimIngestParams(BaseModel):
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
+    what: ClassVar[str] = "simulated ingest parameters"
 
     fps: float = Field(30.0, gt=0)
     start_ns: int = Field(0, ge=0)

@@ -14,15 +14,16 @@ from __future__ import annotations
 
 import os
 from collections.abc import Mapping, Sequence
-from typing import Any, Literal, Protocol
+from typing import Any, ClassVar, Literal, Protocol
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import ConfigDict, Field, field_validator, model_validator
 
 from uwlpd.errors import LoaderError, require
 from uwlpd.loaders import inputs as I
 from uwlpd.loaders.flowcache import cached_flow, flow_from_gray, partner_range
 from uwlpd.loaders.selection import select_trials
+from uwlpd.meta.base import ParamsModel
 from uwlpd.store.dataset import Dataset, Trial, open_dataset
 
 require("torch", "models")
@@ -33,7 +34,7 @@ TARGETS = {"liquid": "labels/liquid", "liquid_all": "labels/liquid_all"}
 """Target name -> label array: visible liquid (detection), all liquid (tracking; sim only)."""
 
 
-class LoaderParams(BaseModel):
+class LoaderParams(ParamsModel):
     """What a loader produces.
 
     Attributes:
@@ -50,6 +51,7 @@ class LoaderParams(BaseModel):
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
+    what: ClassVar[str] = "loader parameters"
 
     inputs: str = "rgb"
     fusion: Literal["early", "late"] = "early"
@@ -74,13 +76,8 @@ class LoaderParams(BaseModel):
 
 
 def _params(params: LoaderParams | None, overrides: dict[str, Any]) -> LoaderParams:
-    from pydantic import ValidationError
-
-    try:
-        base = params or LoaderParams()
-        return LoaderParams.model_validate({**base.model_dump(), **overrides})
-    except ValidationError as exc:
-        raise LoaderError(f"invalid loader parameters: {exc}") from None
+    base = params or LoaderParams()
+    return LoaderParams.model_validate({**base.model_dump(), **overrides})
 
 
 class _DatasetHandle:

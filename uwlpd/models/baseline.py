@@ -22,17 +22,18 @@ of the image as neutral; the 12x1 filter treats it as zero. Depth 0 (no reading)
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import ClassVar, Literal
 
 import cv2
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import ConfigDict, Field
 
 from uwlpd.errors import ShapeError
 from uwlpd.loaders.inputs import frame_flow
+from uwlpd.meta.base import ParamsModel
 
 
-class BaselineParams(BaseModel):
+class BaselineParams(ParamsModel):
     """Parameters of the baseline (defaults: the paper's, for 400x300 frames).
 
     Attributes:
@@ -43,6 +44,7 @@ class BaselineParams(BaseModel):
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
+    what: ClassVar[str] = "baseline parameters"
 
     near_mm: int = Field(default=1000, gt=0)
     mask_kernel_px: int = Field(default=7, gt=0)

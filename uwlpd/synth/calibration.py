@@ -18,15 +18,17 @@ distorted, its CameraInfo carries the coefficients, and the true corners are the
 from __future__ import annotations
 
 from pathlib import Path
+from typing import ClassVar
 
 import cv2
 import numpy as np
 import yaml
 from numpy.typing import NDArray
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import ConfigDict, Field
 
 from uwlpd.errors import SynthError
 from uwlpd.meta import BoardSpec, CameraModel, check_id
+from uwlpd.meta.base import ParamsModel
 from uwlpd.meta.geometry import Lens
 from uwlpd.synth import sensors
 from uwlpd.synth.camera import Camera, Rig, make_rig, rig_truth
@@ -43,10 +45,11 @@ WARM_C, COOL_C = 33.0, 22.8
 """Thermal board: dark squares (warm) and light squares, °C."""
 
 
-class BoardRecordingParams(BaseModel):
+class BoardRecordingParams(ParamsModel):
     """A checkerboard calibration recording."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
+    what: ClassVar[str] = "synth calibration parameters"
 
     recording_id: str = Field("synth-calib", description="Directory name of the recording.")
     board: BoardSpec = Field(default_factory=BoardSpec, description="Inner corners (cols x rows).")

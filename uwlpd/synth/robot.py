@@ -18,15 +18,16 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import yaml
 from numpy.typing import NDArray
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import ConfigDict, Field
 
 from uwlpd.errors import SynthError
 from uwlpd.meta import RobotTrialMeta, RobotVariables, check_id, parse_trial_meta
+from uwlpd.meta.base import ParamsModel
 from uwlpd.meta.vocab import ROBOT_VOCABULARY, UNSEEN_TEST_TARGETS
 from uwlpd.synth import sensors
 from uwlpd.synth.camera import Rig, make_rig, rig_truth
@@ -41,10 +42,11 @@ EPOCH_NS = 1_700_000_000_000_000_000
 """Default first stamp of a recording, ns since the Unix epoch."""
 
 
-class ClockParams(BaseModel):
+class ClockParams(ParamsModel):
     """One stream's clock."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
+    what: ClassVar[str] = "synth clock parameters"
 
     rate_hz: float = Field(30.0, gt=0, description="Nominal frame rate, Hz.")
     offset_ns: int = Field(0, description="Offset of the first frame from the trial start, ns.")
@@ -64,10 +66,11 @@ class ClockParams(BaseModel):
         return stamps, kept
 
 
-class RobotTrialParams(BaseModel):
+class RobotTrialParams(ParamsModel):
     """Everything that defines one synthetic robot trial (the same params give the same bytes)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
+    what: ClassVar[str] = "synth robot parameters"
 
     trial_id: str = Field("synth-0000", description="Trial id, also the directory name.")
     variables: RobotVariables = Field(

@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field
 
+from uwlpd.errors import SynthError
 from uwlpd.meta import RobotVariables
 from uwlpd.synth.pour import GRAVITY_M_S2, SourceShape, Timeline, lead_for_onset, simulate, stream_radius_m
 
@@ -60,7 +61,7 @@ class Phenomena(BaseModel):
         unknown = sorted(set(names) - set(cls.model_fields))
         if unknown:
             allowed = ", ".join(cls.model_fields)
-            raise ValueError(f"unknown phenomena {unknown}; allowed: {allowed}")
+            raise SynthError(f"unknown phenomena {unknown}; allowed: {allowed}")
         return cls(**{name: name in names for name in cls.model_fields})
 
 

@@ -19,14 +19,16 @@ from __future__ import annotations
 import itertools
 import re
 from pathlib import Path
+from typing import ClassVar
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import ConfigDict, Field
 
 from uwlpd.errors import MetadataError, SynthError
 from uwlpd.meta import CameraModel, SimVariables, validate_model
+from uwlpd.meta.base import ParamsModel
 from uwlpd.meta.vocab import SIM_VOCABULARY
 from uwlpd.synth import sensors
 from uwlpd.synth.camera import Camera, look_at, pinhole
@@ -156,10 +158,11 @@ def random_sim_variables(index: int, seed: int) -> SimVariables:
     )
 
 
-class SimRenderParams(BaseModel):
+class SimRenderParams(ParamsModel):
     """One simulated render folder."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
+    what: ClassVar[str] = "synth sim parameters"
 
     variables: SimVariables
     frames: int = Field(90, ge=1, description="Frames in the sequence.")

@@ -9,11 +9,12 @@ frames; batch 32 for the FCN, 1 for the MF-FCN (windows of 32 frames), 5 for the
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import ClassVar, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from uwlpd.loaders.inputs import CROP_PX, FULL_SIZE, INPUT_KINDS
+from uwlpd.meta.base import ParamsModel
 
 MODEL_NAMES = ("fcn", "mf-fcn", "lstm-fcn")
 """Networks a run can train (``uwlpd.models.MODELS``)."""
@@ -29,7 +30,7 @@ RESUMABLE_CHANGES = frozenset(
 """Fields a resumed run may change; every other field must equal the stored run's."""
 
 
-class TrainParams(BaseModel):
+class TrainParams(ParamsModel):
     """How a network is trained (``run.json`` keeps them; ``uwlpd train`` flags set them).
 
     Attributes:
@@ -61,6 +62,7 @@ class TrainParams(BaseModel):
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
+    what: ClassVar[str] = "training parameters"
 
     model: Literal["fcn", "mf-fcn", "lstm-fcn"] = "fcn"
     inputs: str = "gray+flow"

@@ -22,21 +22,22 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import ConfigDict, Field
 
 from uwlpd.errors import EvaluationError
 from uwlpd.evaluation import DEFAULT_SLACKS_PX, PRCounts, PRCurve, default_thresholds, pr_auc
 from uwlpd.evaluation.table import write_pr_csv
 from uwlpd.loaders.selection import select_trials
+from uwlpd.meta.base import ParamsModel
 from uwlpd.store.dataset import open_dataset
 from uwlpd.training.config import DataSelection
 from uwlpd.training.predict import Predictor, load_predictor
 from uwlpd.viz.pr import plot_pr_curves
 
 
-class EvalParams(BaseModel):
+class EvalParams(ParamsModel):
     """How to evaluate.
 
     Attributes:
@@ -50,6 +51,7 @@ class EvalParams(BaseModel):
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
+    what: ClassVar[str] = "evaluation parameters"
 
     slacks_px: tuple[int, ...] = DEFAULT_SLACKS_PX
     thresholds: int = Field(101, ge=2, le=65534)
