@@ -184,6 +184,13 @@ def require(module: str, extra: str) -> object:
         ) from exc
 
 
+# --- exports ------------------------------------------------------------------------------
+
+
+class ExportError(UwlpdError, ValueError):
+    """An export (e.g. ``uwlpd export rerun``) was asked for something it cannot write."""
+
+
 # --- synthetic data ---------------------------------------------------------------------
 
 

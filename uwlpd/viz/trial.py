@@ -47,14 +47,23 @@ def trial_panel(dataset: Dataset, trial: Trial, frame: int) -> np.ndarray:
     return np.concatenate(panels, axis=1)
 
 
+def thermal_on_color(trial: Trial, index: int, thermal_map: ThermalMap) -> np.ndarray:
+    """One thermal frame registered to the color image: (H, W) float32, deg C, or raw counts
+    where the trial's radiometry is relative; each pixel at its own depth where the calibration
+    has its parallax and the trial has depth (else at the calibration's reference depth)."""
+    relative = not trial.thermal_radiometry.has_temperature
+    thermal = np.asarray(trial.thermal[index], np.float32) if relative else np.asarray(trial.thermal_c(index))
+    height, width = trial.color.shape[1:3]
+    if thermal_map.parallax is not None and "depth" in trial.arrays:
+        values = BoxRegistration(thermal, trial.depth[index], thermal_map, (0, 0, width, height)).values
+    else:
+        values = register(thermal, thermal_map, (width, height))
+    return np.asarray(values, np.float32)
+
+
 def _thermal_panel(trial: Trial, index: int, color: np.ndarray, thermal_map: ThermalMap) -> np.ndarray:
     relative = not trial.thermal_radiometry.has_temperature  # counts only: shown as counts
-    thermal = np.asarray(trial.thermal[index], np.float32) if relative else np.asarray(trial.thermal_c(index))
-    if thermal_map.parallax is not None and "depth" in trial.arrays:  # each pixel at its own depth
-        whole = (0, 0, color.shape[1], color.shape[0])
-        temps = BoxRegistration(thermal, trial.depth[index], thermal_map, whole).values
-    else:
-        temps = register(thermal, thermal_map, (color.shape[1], color.shape[0]))
+    temps = thermal_on_color(trial, index, thermal_map)
     valid = trial.labels["valid"][index] if "valid" in trial.labels else np.ones(temps.shape, bool)
     lo, hi = np.percentile(temps[valid.astype(bool)], [1, 99.9]) if valid.any() else (0.0, 1.0)
     return label(colorize(temps, valid, float(lo), float(hi), cv2.COLORMAP_INFERNO),
