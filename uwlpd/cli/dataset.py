@@ -9,6 +9,7 @@ import click
 from tqdm import tqdm
 
 from uwlpd.cli.common import UserError, handle_errors
+from uwlpd.store.catalog import Catalog
 from uwlpd.store.convert import convert_dataset
 from uwlpd.store.dataset import Dataset, open_dataset
 from uwlpd.store.validate import validate_dataset
@@ -50,21 +51,50 @@ def info(dataset: str) -> None:
 @click.command("query")
 @click.argument("dataset")
 @click.argument("expression")
-@click.option("--format", "fmt", type=click.Choice(["table", "ids", "json"]), default="table",
-              show_default=True, help="Output: an aligned table, one id per line, or JSON rows.")
+@click.option("--format", "fmt", type=click.Choice(["table", "ids", "json", "csv", "parquet"]), default="table",
+              show_default=True,
+              help="Output: an aligned table, one id per line, JSON rows, CSV, or Parquet (parquet needs -o).")
+@click.option("--json", "as_json", is_flag=True, help="The same as --format json.")
+@click.option("-o", "--output", default=None, type=click.Path(dir_okay=False),
+              help="Write to this file instead of standard output (required for --format parquet).")
 @handle_errors
-def query(dataset: str, expression: str, fmt: str) -> None:
-    """Print the trials of DATASET that match EXPRESSION, e.g. 'source == "mug" and fill >= 60'."""
+def query(dataset: str, expression: str, fmt: str, as_json: bool, output: str | None) -> None:
+    """Print the trials of DATASET that match EXPRESSION, e.g. 'source == "mug" and fill >= 60'.
+
+    CSV and Parquet have one column per catalog field, typed as docs/query.md says, and one row
+    per matching trial; --format json prints a JSON array of the matching rows (docs/cli.md).
+    """
+    fmt = "json" if as_json else fmt
+    if fmt == "parquet" and output is None:
+        raise UserError("--format parquet writes a binary file: give it with -o FILE")
     with open_dataset(dataset) as ds:
-        rows = ds.catalog.select(expression)
+        selected = ds.catalog.subset(expression)
+    if fmt == "parquet":
+        assert output is not None
+        selected.to_parquet(output)
+        click.echo(f"wrote {len(selected)} trial{'s' if len(selected) != 1 else ''} to {output}", err=True)
+        return
+    _emit(_query_text(selected, fmt), output)
+
+
+def _query_text(selected: Catalog, fmt: str) -> str:
     if fmt == "ids":
-        for row in rows:
-            click.echo(row["trial_id"])
-    elif fmt == "json":
-        click.echo(json.dumps(rows, indent=2))
-    else:
-        click.echo(_table(rows))
-        click.echo(f"({len(rows)} trial{'s' if len(rows) != 1 else ''})")
+        return "\n".join(selected.ids)
+    if fmt == "json":
+        return json.dumps(selected.rows, indent=2)
+    if fmt == "csv":
+        return selected.to_csv().rstrip("\n")
+    rows = selected.rows
+    return f"{_table(rows)}\n({len(rows)} trial{'s' if len(rows) != 1 else ''})"
+
+
+def _emit(text: str, output: str | None) -> None:
+    if output is None:
+        if text:
+            click.echo(text)
+        return
+    with open(output, "w", encoding="utf-8", newline="") as f:
+        f.write(text + "\n" if text else "")
 
 
 def _table(rows: Sequence[Mapping[str, object]]) -> str:
