@@ -6,9 +6,8 @@ import os
 import warnings
 
 import click
-from tqdm import tqdm
 
-from uwlpd.cli.common import UserError, handle_errors
+from uwlpd.cli.common import UserError, handle_errors, progress_bar
 from uwlpd.recordings.compressed import DEFAULT_MAX_IMAGE_PIXELS
 
 
@@ -72,7 +71,7 @@ def calibrate(source: str, output: str, board: str, max_rmse: float, min_frames:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", CalibrationWarning)  # the report below says them
-            with tqdm(desc="calibrate", unit="view", disable=None) as bar:
+            with progress_bar(desc="calibrate", unit="view") as bar:
                 result = calibrate_path(source, params, topics=topics, lenses=lenses, progress=bar.update)
     except CalibrationError as exc:
         report = exc.report

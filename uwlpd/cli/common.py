@@ -1,16 +1,21 @@
-"""What every CLI command shares: turning library errors into clean messages and exit codes."""
+"""What every CLI command shares: clean messages and exit codes for library errors, the log
+level of -q/-v, and progress bars drawn only on a terminal."""
 
 from __future__ import annotations
 
 import functools
-from collections.abc import Callable
+import logging
+import sys
+from collections.abc import Callable, Iterable
 from typing import Any, TypeVar
 
 import click
+from tqdm import tqdm
 
 from uwlpd.errors import UwlpdError
 
 F = TypeVar("F", bound=Callable[..., Any])
+T = TypeVar("T")
 
 
 class UserError(click.ClickException):
@@ -33,3 +38,48 @@ def handle_errors(func: F) -> F:
             raise UserError(str(exc)) from exc
 
     return wrapper  # type: ignore[return-value]
+
+
+# --- logging and progress -----------------------------------------------------------------
+
+LOG_FORMAT = "%(levelname)s %(name)s: %(message)s"
+
+
+class _ClickHandler(logging.Handler):
+    """Log records as lines on the current standard error (so a test runner's stream is used)."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        try:
+            click.echo(self.format(record), err=True)
+        except Exception:  # a closed stream must not break the command
+            self.handleError(record)
+
+
+def configure_logging(verbose: int = 0, quiet: bool = False) -> int:
+    """Send the library's log (the ``uwlpd`` logger) to standard error at a level from -v/-q.
+
+    Default warnings; ``-v`` info; ``-vv`` debug; ``-q`` errors only (and no progress bars).
+    Calling it again replaces the handler it added before.
+
+    Returns:
+        The level set.
+    """
+    level = logging.ERROR if quiet else {0: logging.WARNING, 1: logging.INFO}.get(verbose, logging.DEBUG)
+    root = logging.getLogger("uwlpd")
+    for handler in [h for h in root.handlers if isinstance(h, _ClickHandler)]:
+        root.removeHandler(handler)
+    handler = _ClickHandler()
+    handler.setFormatter(logging.Formatter(LOG_FORMAT))
+    root.addHandler(handler)
+    root.setLevel(level)
+    return level
+
+
+def show_progress() -> bool:
+    """Whether progress bars may be drawn: standard error is a terminal and ``-q`` was not given."""
+    return sys.stderr.isatty() and logging.getLogger("uwlpd").getEffectiveLevel() < logging.ERROR
+
+
+def progress_bar(iterable: Iterable[T] | None = None, **kwargs: Any) -> tqdm[T]:
+    """A tqdm bar on standard error, drawn only when :func:`show_progress` (else silent)."""
+    return tqdm(iterable, disable=not show_progress(), **kwargs)

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import json
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 import click
-from tqdm import tqdm
 
-from uwlpd.cli.common import UserError, handle_errors
+from uwlpd.cli.common import UserError, handle_errors, progress_bar
+from uwlpd.errors import DatasetExistsError
 from uwlpd.store.catalog import Catalog
 from uwlpd.store.convert import convert_dataset
 from uwlpd.store.dataset import Dataset, open_dataset
@@ -39,13 +40,25 @@ def describe(ds: Dataset) -> str:
     return "\n".join(lines)
 
 
+def describe_json(ds: Dataset) -> dict[str, Any]:
+    """What ``uwlpd info --json`` prints (the shape is in docs/cli.md)."""
+    info = ds.info
+    return {
+        "name": info.name, "version": info.version, "description": info.description, "license": info.license,
+        "url": ds.url, "format": ds.format, "format_version": ".".join(map(str, ds.format_version)),
+        "trials": len(ds.trial_ids), "calibrations": len(ds.calibration_ids),
+        "trial_ids": list(ds.trial_ids), "calibration_ids": list(ds.calibration_ids), "counts": ds.counts(),
+    }
+
+
 @click.command("info")
 @click.argument("dataset")
+@click.option("--json", "as_json", is_flag=True, help="Print a JSON object (docs/cli.md) instead of text.")
 @handle_errors
-def info(dataset: str) -> None:
+def info(dataset: str, as_json: bool) -> None:
     """Show what DATASET holds: its info and trial counts by variable."""
     with open_dataset(dataset) as ds:
-        click.echo(describe(ds))
+        click.echo(json.dumps(describe_json(ds), indent=2) if as_json else describe(ds))
 
 
 @click.command("query")
@@ -109,10 +122,19 @@ def _table(rows: Sequence[Mapping[str, object]]) -> str:
 @click.command("validate")
 @click.argument("dataset")
 @click.option("--deep", is_flag=True, help="Also read and check every chunk of every array.")
+@click.option("--json", "as_json", is_flag=True,
+              help="Print the report as a JSON object (docs/cli.md); the exit code is the same.")
 @handle_errors
-def validate(dataset: str, deep: bool) -> None:
+def validate(dataset: str, deep: bool, as_json: bool) -> None:
     """Check DATASET's layout, dtypes, shapes, attributes and committed files; exit 1 listing the problems."""
     report = validate_dataset(dataset, deep=deep)
+    if as_json:
+        click.echo(json.dumps({"dataset": dataset, "valid": report.ok, "deep": deep, "trials": report.trials,
+                               "calibrations": report.calibrations, "unrecorded": report.unrecorded,
+                               "problems": report.problems, "warnings": report.warnings}, indent=2))
+        if not report.ok:
+            click.get_current_context().exit(1)
+        return
     for warning in report.warnings:
         click.echo(f"warning: {warning}", err=True)
     if not report.ok:
@@ -129,14 +151,20 @@ def validate(dataset: str, deep: bool) -> None:
               help="Format of DESTINATION (default: from its suffix; .h5/.hdf5 = HDF5).")
 @click.option("--wait", "wait_s", type=click.FloatRange(min=0), default=0.0, show_default=True, metavar="SECONDS",
               help="Wait up to SECONDS for another writer of the dataset to finish (default: fail at once).")
+@click.option("--overwrite", is_flag=True,
+              help="Replace a local dataset at DESTINATION, once the new one is complete (never anything else).")
 @handle_errors
-def convert(source: str, destination: str, fmt: str | None, wait_s: float) -> None:
+def convert(source: str, destination: str, fmt: str | None, wait_s: float, overwrite: bool) -> None:
     """Copy SOURCE into a new dataset DESTINATION in another format, losslessly."""
     with open_dataset(source) as ds:
         total = len(ds.trial_ids)
-    with tqdm(total=total, desc="convert", unit="trial", disable=None) as bar:
-        count = convert_dataset(source, destination, format=fmt, progress=lambda _tid: bar.update(),
-                                 wait_s=wait_s)
+    with progress_bar(total=total, desc="convert", unit="trial") as bar:
+        try:
+            count = convert_dataset(source, destination, format=fmt, progress=lambda _tid: bar.update(),
+                                     wait_s=wait_s, overwrite=overwrite)
+        except DatasetExistsError as exc:
+            hint = "" if overwrite else "; pass --overwrite to replace it"
+            raise UserError(f"{exc}{hint}") from exc
     click.echo(f"converted {count} trials: {source} -> {destination}")
 
 

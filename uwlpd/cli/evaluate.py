@@ -6,9 +6,8 @@ import math
 
 import click
 from pydantic import ValidationError
-from tqdm import tqdm
 
-from uwlpd.cli.common import UserError, handle_errors
+from uwlpd.cli.common import UserError, handle_errors, progress_bar
 from uwlpd.cli.sim import parse_size
 
 
@@ -54,7 +53,7 @@ def evaluate(source: str, dataset: str, output: str, query: str | None, split: s
     data = DataSelection(dataset=dataset, query=query, split=split, trials=trials or None)
     with open_dataset(dataset) as ds:
         total = len(select_trials(ds, data.trials, query, split))
-    with tqdm(total=total, desc="evaluate", unit="trial", disable=None) as bar:
+    with progress_bar(total=total, desc="evaluate", unit="trial") as bar:
         result = run(source, data, params, progress=lambda _t: bar.update())
     paths = write_evaluation(result, output)
     click.echo(f"{result.predictor} on {len(result.trial_ids)} trial(s), {result.frames} frames at "

@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import click
-from tqdm import tqdm
 
-from uwlpd.cli.common import handle_errors
+from uwlpd.cli.common import handle_errors, progress_bar
 
 
 @click.group("export")
@@ -30,7 +29,7 @@ def rerun(dataset: str, trial_id: str, output: str, every: int, jpeg_quality: in
 
     with open_dataset(dataset) as ds:
         frames = len(range(0, len(ds.trials[trial_id]), every))
-        with tqdm(total=frames, desc="export rerun", unit="frame", disable=None) as bar:
+        with progress_bar(total=frames, desc="export rerun", unit="frame") as bar:
             result = export_rerun(ds, trial_id, output, every=every, jpeg_quality=jpeg_quality,
                                   progress=lambda _i: bar.update())
     for note in result.notes:

@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import click
-from tqdm import tqdm
 
-from uwlpd.cli.common import UserError, handle_errors
+from uwlpd.cli.common import UserError, handle_errors, progress_bar
 from uwlpd.errors import IngestError
 from uwlpd.recordings.compressed import DEFAULT_MAX_IMAGE_PIXELS
 
@@ -49,7 +48,7 @@ def ingest(recordings: tuple[str, ...], calibration: str, output: str, fmt: str 
                             topics={"color": color_topic, "depth": depth_topic, "thermal": thermal_topic},
                             thermal_radiometry=None if radiometry is None else parse_radiometry(radiometry),
                             max_image_pixels=max_image_pixels)
-    with tqdm(total=len(recordings), desc="ingest", unit="trial", disable=None) as bar:
+    with progress_bar(total=len(recordings), desc="ingest", unit="trial") as bar:
         try:
             report = run(recordings, calibration, output, options, progress=lambda _o: bar.update())
         except IngestError as exc:

@@ -7,6 +7,7 @@ import importlib
 import click
 
 from uwlpd import __version__
+from uwlpd.cli.common import configure_logging
 
 # Command modules, each exposing ``register(group)``. Kept as a plain list so adding a command
 # group is one line here and one module beside this file.
@@ -27,8 +28,11 @@ COMMAND_MODULES = [
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="uwlpd")
-def cli() -> None:
+@click.option("-v", "--verbose", count=True, help="Log more on stderr: -v what is done, -vv debug detail.")
+@click.option("-q", "--quiet", is_flag=True, help="Only errors on stderr: no progress bars, warnings or log lines.")
+def cli(verbose: int, quiet: bool) -> None:
     """uwlpd: the UW Liquid Pouring Dataset toolkit (RGB-D + thermal)."""
+    configure_logging(verbose, quiet)
 
 
 def _load_commands() -> None:

@@ -8,7 +8,7 @@ from typing import Any
 
 import click
 
-from uwlpd.cli.common import UserError, handle_errors
+from uwlpd.cli.common import UserError, handle_errors, show_progress
 from uwlpd.release.build import build_release
 from uwlpd.release.diff import diff_releases
 from uwlpd.release.publish import publish_release
@@ -35,7 +35,8 @@ def build(dataset: str, version: str, output: str, parent: str | None, splits: t
           workers: int | None) -> None:
     """Build release VERSION of DATASET in a new directory OUTPUT."""
     chosen = splits_from_args(splits) if splits else None
-    manifest = build_release(dataset, output, version, parent=parent, splits=chosen, workers=workers)
+    manifest = build_release(dataset, output, version, parent=parent, splits=chosen, workers=workers,
+                             progress=show_progress())
     size = sum(f.size for f in manifest.files.values())
     click.echo(f"built {manifest.name} {manifest.version}: {len(manifest.trials)} trials, "
                f"{len(manifest.files)} files, {size / 1e6:.1f} MB -> {output}")
@@ -49,12 +50,20 @@ def build(dataset: str, version: str, output: str, parent: str | None, splits: t
 @click.option("--workers", type=click.IntRange(min=1), default=None, help="Threads for hashing.")
 @click.option("-s", "--storage-option", "options", multiple=True, metavar="KEY=VALUE",
               help="fsspec option for a remote RELEASE (e.g. endpoint_url=http://...).")
+@click.option("--json", "as_json", is_flag=True,
+              help="Print the report as a JSON object (docs/cli.md); the exit code is the same.")
 @handle_errors
 def verify(release_dir: str, public_key: str | None, no_digests: bool, workers: int | None,
-           options: tuple[str, ...]) -> None:
+           options: tuple[str, ...], as_json: bool) -> None:
     """Check RELEASE against its manifest (signature, files, trial digests); exit 1 naming what differs."""
     report = verify_release(release_dir, workers=workers, storage_options=_options(options),
-                            digests=not no_digests, public_key=public_key)
+                            digests=not no_digests, public_key=public_key, progress=show_progress())
+    if as_json:
+        click.echo(json.dumps({**asdict(report), "ok": report.ok, "problems": report.problems()}, indent=2,
+                              sort_keys=True))
+        if not report.ok:
+            click.get_current_context().exit(1)
+        return
     if report.incomplete or report.signature_error:
         raise UserError(report.problems()[0])
     for line in report.problems():
@@ -83,7 +92,7 @@ def keygen(output: str) -> None:
 @handle_errors
 def sign(release_dir: str, key: str, workers: int | None) -> None:
     """Verify the local RELEASE, then sign its manifest (RELEASE/manifest.json.sig)."""
-    path, key_name = sign_release(release_dir, key, workers=workers)
+    path, key_name = sign_release(release_dir, key, workers=workers, progress=show_progress())
     click.echo(f"signed {release_dir} with key {key_name}: {path}")
 
 
@@ -110,7 +119,8 @@ def diff(a: str, b: str, as_json: bool) -> None:
 @handle_errors
 def publish(release_dir: str, url: str, workers: int | None, options: tuple[str, ...]) -> None:
     """Upload RELEASE to URL (a directory or s3://bucket/prefix), verify it there, manifest last."""
-    report = publish_release(release_dir, url, workers=workers, storage_options=_options(options))
+    report = publish_release(release_dir, url, workers=workers, storage_options=_options(options),
+                             progress=show_progress())
     click.echo(f"published release {report.version} to {url}: {report.checked} files verified; "
                f"open it with uwlpd.open_dataset({url.rstrip('/')}/dataset.zarr)")
 

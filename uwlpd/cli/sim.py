@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import click
-from tqdm import tqdm
 
-from uwlpd.cli.common import UserError, handle_errors
+from uwlpd.cli.common import UserError, handle_errors, progress_bar
 
 
 def parse_size(text: str, option: str = "--size") -> tuple[int, int]:
@@ -43,7 +42,7 @@ def ingest_sim(render_dirs: tuple[str, ...], output: str, fmt: str | None, fps: 
     if overwrite and resume:
         raise UserError("--overwrite and --resume exclude each other")
     params = SimIngestParams(fps=fps, format=fmt, overwrite=overwrite, resume=resume, wait_s=wait_s)
-    with tqdm(total=len(render_dirs), desc="ingest-sim", unit="trial", disable=None) as bar:
+    with progress_bar(total=len(render_dirs), desc="ingest-sim", unit="trial") as bar:
         try:
             report = run(render_dirs, output, params, progress=lambda _o: bar.update())
         except IngestError as exc:
@@ -76,7 +75,7 @@ def flow(dataset: str, query: str | None, split: str | None, size: str, overwrit
     wh = parse_size(size)
     with open_dataset(dataset) as ds:
         total = len(select_trials(ds, None, query, split))
-    with tqdm(total=total, desc="flow", unit="trial", disable=None) as bar:
+    with progress_bar(total=total, desc="flow", unit="trial") as bar:
         written = precompute_flow(dataset, query=query, split=split, size=wh, overwrite=overwrite,
                                   progress=lambda _t: bar.update(), wait_s=wait_s)
     click.echo(f"{dataset}: cache/flow at {wh[0]}x{wh[1]} written for {len(written)} trial(s), "

@@ -10,9 +10,8 @@ from typing import TypeVar
 
 import click
 from pydantic import ValidationError
-from tqdm import tqdm
 
-from uwlpd.cli.common import UserError, handle_errors
+from uwlpd.cli.common import UserError, handle_errors, progress_bar
 from uwlpd.meta.base import format_validation_error
 from uwlpd.synth.scene import Phenomena
 from uwlpd.synth.writers import WRITERS
@@ -100,7 +99,7 @@ def robot(
         _validated(partial(random_trial_params, i, seed, frames=frames, scale=scale, phenomena=ph))
         for i in range(trials)
     ]
-    for p in tqdm(params, desc="synth robot", unit="trial", disable=trials < 2):
+    for p in progress_bar(params, desc="synth robot", unit="trial"):
         path = write_robot_trial(out, p, fmt, overwrite=overwrite, workers=workers)
         click.echo(str(path))
 
@@ -187,7 +186,7 @@ def sim(out: Path, renders: int, frames: int, size: str, seed: int, overwrite: b
         width, height = (int(v) for v in size.lower().split("x"))
     except ValueError:
         raise UserError(f"--size {size!r} is not WIDTHxHEIGHT, e.g. 400x300") from None
-    for i in tqdm(range(renders), desc="synth sim", unit="render", disable=renders < 2):
+    for i in progress_bar(range(renders), desc="synth sim", unit="render"):
         build = partial(
             SimRenderParams,
             variables=random_sim_variables(i, seed),

@@ -14,6 +14,7 @@ reported so), and what interrupted writes left is removed first. Without ``resum
 from __future__ import annotations
 
 import dataclasses
+import logging
 import os
 import shutil
 import time
@@ -39,6 +40,8 @@ from uwlpd.store.backend import backend_class, detect_format
 from uwlpd.store.dataset import open_dataset
 from uwlpd.store.lock import acquire_lock
 from uwlpd.store.writer import DatasetWriter
+
+logger = logging.getLogger(__name__)
 
 __all__ = ["IngestOptions", "IngestReport", "TrialOutcome", "ingest", "ingest_sources", "write_source"]
 
@@ -152,8 +155,11 @@ def _ingest_locked(sources: list[Source], dataset_url: str, kind: str, options: 
     for outcome in report.outcomes:
         if progress is not None:
             progress(outcome)
+    logger.info("ingest into %s: %d to write, %d already there or refused", dataset_url, len(todo),
+                len(report.outcomes))
     for outcome in _run(todo, dataset_url, options, token):
         report.outcomes.append(outcome)
+        _log_outcome(outcome)
         if progress is not None:
             progress(outcome)
         if outcome.status == "failed" and not options.keep_going:
@@ -166,6 +172,18 @@ def _ingest_locked(sources: list[Source], dataset_url: str, kind: str, options: 
             _remove_dataset(dataset_url)  # nothing was ingested: leave nothing behind
         raise _failure(report)
     return report
+
+
+def _log_outcome(outcome: TrialOutcome) -> None:
+    if outcome.status == "failed":
+        logger.warning("trial %s from %s failed: %s", outcome.trial_id, outcome.recording, outcome.error.splitlines()[0]
+                       if outcome.error else "")
+    else:
+        logger.info("trial %s from %s %s: %d frames in %.1f s", outcome.trial_id, outcome.recording, outcome.status,
+                    outcome.frames, outcome.seconds)
+    if outcome.timings_s:
+        logger.debug("trial %s stage timings (s): %s", outcome.trial_id,
+                     ", ".join(f"{k} {v:.2f}" for k, v in outcome.timings_s.items()))
 
 
 def _failure(report: IngestReport) -> IngestError:

@@ -3,6 +3,7 @@ sha256, nothing missing, extra or linked, and every trial's content digest recom
 
 from __future__ import annotations
 
+import logging
 import os
 from dataclasses import dataclass, field
 from typing import Any
@@ -22,6 +23,8 @@ from uwlpd.release.paths import check_regular_file
 from uwlpd.release.reading import read_manifest_bytes, release_tree, store_url
 from uwlpd.release.signing import check_signature, key_id, load_public_key
 from uwlpd.store.dataset import open_dataset
+
+logger = logging.getLogger(__name__)
 
 
 @dataclass
@@ -160,6 +163,8 @@ def verify_release(
         report.signature_key = key_id(key)
     manifest: ReleaseManifest = parse_manifest(data, tree.url(MANIFEST_NAME))
     report.version = manifest.version
+    logger.info("verify release %s %s: %d files, %d trials", tree.root, manifest.version, len(manifest.files),
+                len(manifest.trials))
     check_files(tree, manifest.files, report, workers=workers, progress=progress)
     if not digests:
         report.digests_skipped = "not asked for"
@@ -168,6 +173,8 @@ def verify_release(
     else:
         check_digests(tree, manifest, report, workers=workers or default_workers(), progress=progress,
                       storage_options=storage_options)
+    for line in report.problems():
+        logger.debug("%s: %s", tree.root, line)
     return report
 
 

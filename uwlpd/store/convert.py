@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import os
 import shutil
 import uuid
@@ -9,12 +10,24 @@ from collections.abc import Callable
 
 import fsspec
 
-from uwlpd.errors import DatasetExistsError, UwlpdError
+from uwlpd.errors import (
+    DatasetExistsError,
+    DatasetNotFoundError,
+    NotADatasetError,
+    UnsupportedBackendError,
+    UwlpdError,
+)
 from uwlpd.store import layout
 from uwlpd.store.backend import backend_class, detect_format, is_remote, local_path
 from uwlpd.store.dataset import Dataset, open_dataset
 from uwlpd.store.lock import acquire_lock
 from uwlpd.store.writer import DatasetWriter
+
+logger = logging.getLogger(__name__)
+
+REPLACED_INFIX = ".replaced-"
+"""``.<name>.replaced-<hex>`` beside a Zarr dataset: the old dataset while ``convert --overwrite``
+renames the new one into place (removed right after; left whole if the convert is killed between)."""
 
 
 def copy_trials(
@@ -45,6 +58,7 @@ def copy_trials(
 def convert_dataset(
     source: str | os.PathLike[str], destination: str | os.PathLike[str], *,
     format: str | None = None, progress: Callable[[str], None] | None = None, wait_s: float = 0.0,
+    overwrite: bool = False,
 ) -> int:
     """Copy a dataset into a new one, arrays and attributes unchanged.
 
@@ -54,29 +68,41 @@ def convert_dataset(
     interrupted convert leaves nothing at ``destination``; its leftovers are removed by the next
     writer of ``destination`` (a rerun), and reported by ``uwlpd validate``.
 
+    With ``overwrite``, an existing dataset at a local ``destination`` is replaced only once the
+    new one is complete: HDF5 by renaming the finished temporary file over it; Zarr by renaming
+    the old directory aside (``.<name>.replaced-<hex>``), the finished stage into place, then
+    removing the old one (a convert killed between the two renames leaves the old dataset whole
+    under that hidden name, to be renamed back by hand). Anything at ``destination`` that is not
+    a uwlpd dataset is never replaced.
+
     Args:
         source: dataset to read.
-        destination: the new dataset; must not exist. Its format comes from ``format`` or the
-            suffix (``.h5``/``.hdf5`` -> HDF5, anything else Zarr).
+        destination: the new dataset; must not exist unless ``overwrite``. Its format comes from
+            ``format`` or the suffix (``.h5``/``.hdf5`` -> HDF5, anything else Zarr).
         progress: called with each trial id after it is written.
         wait_s: how long to wait for another writer of ``destination``, s.
+        overwrite: replace a dataset at ``destination`` (local only), as above.
 
     Returns:
         The number of trials copied. On failure nothing is left at ``destination``.
 
     Raises:
-        DatasetExistsError: ``destination`` exists. DatasetLockedError: another writer has it.
+        DatasetExistsError: ``destination`` exists (without ``overwrite``, or it is not a uwlpd
+            dataset, or it is remote). DatasetLockedError: another writer has it.
     """
     source, destination = os.fspath(source), os.fspath(destination)
     if os.path.abspath(source) == os.path.abspath(destination):
         raise UwlpdError(f"source and destination are the same: {source}")
     kind = format or detect_format(destination, for_create=True)
     with acquire_lock(destination, wait_s=wait_s), open_dataset(source) as src:
-        if backend_class(kind).exists(destination):
-            raise DatasetExistsError(f"{destination} already exists; convert writes a new dataset")
+        replace = backend_class(kind).exists(destination)
+        if replace:
+            _check_replaceable(source, destination, overwrite)
+        logger.info("convert %s -> %s (%s, %d trials%s)", source, destination, kind, len(src.trial_ids),
+                    ", replacing the existing dataset" if replace else "")
         if kind == "zarr" and not is_remote(destination):
-            return _convert_staged(src, local_path(destination), progress)
-        writer = DatasetWriter.create(destination, src.info, format=kind)
+            return _convert_staged(src, local_path(destination), progress, replace)
+        writer = DatasetWriter.create(destination, src.info, format=kind, overwrite=replace)
         try:
             with writer:
                 writer.backend.set_root_attrs(src.backend.root_attrs())
@@ -89,14 +115,49 @@ def convert_dataset(
             raise
 
 
-def _convert_staged(src: Dataset, destination: str, progress: Callable[[str], None] | None) -> int:
+def _check_replaceable(source: str, destination: str, overwrite: bool) -> None:
+    """Raise unless ``destination`` may be replaced: asked for, local, a uwlpd dataset, not holding ``source``."""
+    if not overwrite:
+        raise DatasetExistsError(f"{destination} already exists; convert writes a new dataset")
+    if is_remote(destination):
+        raise DatasetExistsError(f"{destination} already exists and is remote: convert replaces only local "
+                                 "datasets; remove it first")
+    inside = os.path.commonpath([os.path.abspath(source), os.path.abspath(destination)])
+    if inside == os.path.abspath(destination):
+        raise DatasetExistsError(f"{destination} holds the source {source}; it is not replaced")
+    try:
+        open_dataset(destination).close()
+    except (NotADatasetError, UnsupportedBackendError, DatasetNotFoundError) as exc:
+        raise DatasetExistsError(f"{destination} exists and is not a uwlpd dataset ({exc}); "
+                                 "it is not replaced") from None
+    except UwlpdError:
+        pass  # a damaged or newer dataset: still a dataset, and replacing it is what was asked
+
+
+def _convert_staged(src: Dataset, destination: str, progress: Callable[[str], None] | None, replace: bool) -> int:
     stage = layout.sibling(destination, layout.PARTIAL_PREFIX, uuid.uuid4().hex[:12])
     try:
         with DatasetWriter.create(stage, src.info, format="zarr") as writer:
             writer.backend.set_root_attrs(src.backend.root_attrs())
             count = copy_trials(src, writer, progress=progress)
-        os.rename(stage, destination)
+        if replace:
+            _swap_into_place(stage, destination)
+        else:
+            os.rename(stage, destination)
     except BaseException:
         shutil.rmtree(stage, ignore_errors=True)
         raise
     return count
+
+
+def _swap_into_place(stage: str, destination: str) -> None:
+    """Rename the old dataset aside, the complete ``stage`` into place, then remove the old one."""
+    old = layout.sibling(destination, REPLACED_INFIX, uuid.uuid4().hex[:12])
+    os.rename(destination, old)
+    try:
+        os.rename(stage, destination)
+    except BaseException:
+        os.rename(old, destination)
+        raise
+    logger.debug("replaced %s; removing the old dataset (%s)", destination, old)
+    shutil.rmtree(old, ignore_errors=True)

@@ -245,7 +245,7 @@ class Hdf5Backend(Backend):
     def create(cls, url: str, root_attrs: JSONDict, overwrite: bool = False) -> Hdf5Backend:
         path = local_path(url)
         if os.path.exists(path) and not overwrite:
-            raise DatasetExistsError(f"{path} already exists; pass overwrite to replace it")
+            raise DatasetExistsError(f"{path} already exists (replacing it must be asked for)")
         temp = _temp_name(path)
         file = h5py.File(temp, "w", libver=LIBVER)
         encode_attrs(file, root_attrs)

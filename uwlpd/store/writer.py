@@ -186,7 +186,7 @@ class DatasetWriter:
             raise LayoutError("\n".join(problems))
         exists = tid in self._trial_names()
         if exists and not overwrite:
-            raise TrialExistsError(f"trial {tid!r} is already in {self.backend.url}; pass overwrite=True")
+            raise TrialExistsError(f"trial {tid!r} is already in {self.backend.url} (replacing it must be asked for)")
         attrs = trial.model_dump(mode="json")
         extra = dict(array_attrs or {})
         if "thermal" in arrays:
@@ -295,7 +295,8 @@ class DatasetWriter:
             )
         names = self.backend.children(layout.CALIBRATIONS)
         if cid in names and not overwrite:
-            raise TrialExistsError(f"calibration {cid!r} is already in {self.backend.url}; pass overwrite=True")
+            raise TrialExistsError(f"calibration {cid!r} is already in {self.backend.url} "
+                                   "(replacing it must be asked for)")
         self._write_group(layout.CALIBRATIONS, cid, cal.model_dump(mode="json"),
                           {"points_color": pc, "points_thermal": pt}, layout.CALIBRATION_ARRAYS, {},
                           overwrite, before_commit=None)

@@ -307,7 +307,7 @@ class ZarrBackend(Backend):
     def create(cls, url: str, root_attrs: JSONDict, overwrite: bool = False) -> ZarrBackend:
         if cls.exists(url):
             if not overwrite:
-                raise DatasetExistsError(f"{url} already exists; pass overwrite to replace it")
+                raise DatasetExistsError(f"{url} already exists (replacing it must be asked for)")
             if is_remote(url):
                 import fsspec
 
