@@ -128,6 +128,7 @@ def test_a_signal_saves_a_checkpoint_and_resume_continues(dataset: Path, tmp_pat
     # The checkpoint is the last finished step: the metrics log reaches exactly it.
     assert max(int(r["step"]) for r in read_metrics(RunDir(out))) == steps[0]
     # Not a terminal: the progress went to the log as lines (the first logged line at least).
-    assert re.search(r"train: step 1/100000 \(full\) loss \d+\.\d+, [\d.]+ steps/s, ETA ", stderr), stderr
+    line = r"INFO uwlpd.training.loop: step 1/100000 \(full\) loss \d+\.\d+, [\d.]+ steps/s, ETA "
+    assert re.search(line, stderr), stderr
     code_, stdout, _ = run("train", "-o", str(out), "--steps", str(steps[0] + 1), "--resume", "--workers", "0")
     assert code_ == 0 and f"steps {steps[0]} -> {steps[0] + 1}" in stdout

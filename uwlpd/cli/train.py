@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import logging
 import shlex
-import sys
 from typing import Any
 
 import click
@@ -17,23 +16,15 @@ _PARAM_OPTIONS = ("model", "inputs", "fusion", "target", "steps", "pretrain_step
                   "checkpoint_every", "keep_checkpoints", "log_every", "init_from", "device")
 
 
-class _CurrentStderr(logging.StreamHandler):  # type: ignore[type-arg]
-    """Writes to whatever ``sys.stderr`` is when a record comes (it may be swapped after set-up)."""
-
-    def emit(self, record: logging.LogRecord) -> None:
-        self.stream = sys.stderr
-        super().emit(record)
+def quiet() -> bool:
+    """Whether ``-q`` was given (the ``uwlpd`` logger shows errors only)."""
+    return logging.getLogger("uwlpd").getEffectiveLevel() >= logging.ERROR
 
 
 def log_progress_lines() -> None:
-    """Show the training loop's progress lines (INFO) on stderr, once per process."""
-    logger = logging.getLogger("uwlpd.training")
-    if not any(isinstance(h, _CurrentStderr) for h in logger.handlers):
-        handler = _CurrentStderr()
-        handler.setFormatter(logging.Formatter("%(asctime)s train: %(message)s", "%Y-%m-%d %H:%M:%S"))
-        logger.addHandler(handler)
-    if logger.getEffectiveLevel() > logging.INFO:
-        logger.setLevel(logging.INFO)
+    """Let the training loop's progress lines (INFO) through to the CLI's log on stderr, unless ``-q``."""
+    if not quiet():
+        logging.getLogger("uwlpd.training.loop").setLevel(logging.INFO)
 
 
 def _given(options: dict[str, Any]) -> dict[str, Any]:
@@ -160,7 +151,7 @@ def train(dataset: str | None, run_dir: str, query: str | None, split: str | Non
         data = DataSelection(dataset=dataset, **selection)
     log_progress_lines()
     try:
-        result = run(data, run_dir, params, resume=resume)
+        result = run(data, run_dir, params, resume=resume, progress=not quiet())
     except TrainingInterrupted as stop:
         click.echo(f"{stop}\ncontinue with: uwlpd train -o {shlex.quote(run_dir)} --resume", err=True)
         raise SystemExit(130 if stop.signal_name == "SIGINT" else 143) from None
