@@ -62,6 +62,11 @@ class CorruptDataError(LayoutError):
     does not decode. The message names the file; re-write the trial or restore the file."""
 
 
+class ReadThreadsError(UwlpdError, ValueError):
+    """The number of threads asked for reading (``UWLPD_READ_THREADS``, ``set_read_threads``)
+    is not a positive integer."""
+
+
 class TrialNotFoundError(UwlpdError, KeyError):
     """No complete trial with that id in the dataset."""
 

@@ -163,9 +163,12 @@ def test_other_keys_and_layouts_fall_back_to_zarr(tmp_path: Path) -> None:
     data = _frames((FRAMES, 6, 5), "uint16")
     z = _zarr_array(tmp_path / "a", data, COMPRESSORS["zstd"])
     handle = ZarrArray(z)
-    for key in ([1, 3], np.array([0, 2]), slice(None, None, -1), 11, -12, (Ellipsis, 1), (1, [0, 2])):
+    for key in (11, -12, (Ellipsis, 1), (1, [0, 2]), [], [1, 11], [True, False], np.array([[0, 1]]),
+                np.zeros(FRAMES, bool), slice(None, None, 0)):
         assert frame_selection(key, data.shape) is None
-    _same(handle[[1, 3]], z[[1, 3]])
+    _same(handle[[1, 11 - 1]], z[[1, 10]])
+    with pytest.raises(IndexError):
+        handle[[1, 11]]
     _same(handle[(Ellipsis, 1)], z[..., 1])
     with pytest.raises(IndexError):
         handle[11]

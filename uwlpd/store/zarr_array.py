@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses
 import operator
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -19,10 +19,11 @@ import zarr
 from uwlpd.errors import CorruptDataError
 from uwlpd.store.backend import JSONDict
 from uwlpd.store.checksum import file_checksum
-from uwlpd.store.zarr_direct import ShardLayout, read_frames, shard_layout
+from uwlpd.store.zarr_direct import ShardLayout, shard_layout
+from uwlpd.store.zarr_reads import read_frames
 
 
-def frame_selection(key: Any, shape: tuple[int, ...]) -> tuple[range, tuple[Any, ...], bool] | None:
+def frame_selection(key: Any, shape: tuple[int, ...]) -> tuple[Sequence[int], tuple[Any, ...], bool] | None:
     """Split an indexing key into frames (axis 0) and the indexing of each frame.
 
     Args:
@@ -30,10 +31,11 @@ def frame_selection(key: Any, shape: tuple[int, ...]) -> tuple[range, tuple[Any,
         shape: the array's shape.
 
     Returns:
-        ``(frames, rest, single)``: the frames to read (a range with a positive step), the
+        ``(frames, rest, single)``: the frames to read (valid indices, in the order asked), the
         basic index to apply to the stacked frames after the frame axis, and whether axis 0
         was an integer (dropped from the result); ``None`` when the key is anything else
-        (lists, masks, negative steps, out-of-range frames): zarr handles those.
+        (masks, several index arrays, out-of-range frames): zarr handles those. Axis 0 may be
+        an integer, a slice of any step, or a list or 1-D integer array of frames (a batch).
     """
     rest: tuple[Any, ...] = ()
     if isinstance(key, tuple):
@@ -45,9 +47,12 @@ def frame_selection(key: Any, shape: tuple[int, ...]) -> tuple[range, tuple[Any,
     if key is Ellipsis:
         return range(shape[0]), (), False
     if isinstance(key, slice):
-        if key.step is not None and (not isinstance(key.step, (int, np.integer)) or key.step <= 0):
+        if key.step is not None and (not isinstance(key.step, (int, np.integer)) or key.step == 0):
             return None
         return range(*key.indices(shape[0])), rest, False
+    if isinstance(key, list) or (isinstance(key, np.ndarray) and key.ndim):
+        frames = _frame_list(key, shape[0])
+        return None if frames is None else (frames, rest, False)
     if isinstance(key, (bool, np.bool_)):
         return None
     try:
@@ -60,13 +65,25 @@ def frame_selection(key: Any, shape: tuple[int, ...]) -> tuple[range, tuple[Any,
     return range(frame, frame + 1), rest, True
 
 
+def _frame_list(key: list[Any] | np.ndarray, frames: int) -> list[int] | None:
+    """A non-empty list or 1-D integer array of frame indices (negative ones from the end), or ``None``."""
+    if isinstance(key, np.ndarray):
+        if key.ndim != 1 or key.dtype.kind not in "iu":
+            return None
+        key = key.tolist()
+    if not key or any(isinstance(i, (bool, np.bool_)) or not isinstance(i, (int, np.integer)) for i in key):
+        return None
+    out = [int(i) + frames if i < 0 else int(i) for i in key]
+    return out if all(0 <= i < frames for i in out) else None
+
+
 def _basic_rest(rest: tuple[Any, ...], ndim: int) -> bool:
     ellipses = 0
     for k in rest:
         if k is Ellipsis:
             ellipses += 1
         elif isinstance(k, slice):
-            if k.step is not None and (not isinstance(k.step, (int, np.integer)) or k.step <= 0):
+            if k.step is not None and (not isinstance(k.step, (int, np.integer)) or k.step == 0):
                 return False
         elif isinstance(k, (bool, np.bool_)) or not isinstance(k, (int, np.integer)):
             return False
@@ -95,9 +112,9 @@ def _verified_small(path: str, checksum: int) -> bool:
 class ZarrArray:
     """An :class:`ArrayHandle` over a zarr array.
 
-    Integer and slice keys on the frame axis (optionally followed by basic indexing of each
-    frame) of a local sharded array are read directly from the shard files; every other key
-    goes through zarr.
+    Integer, slice and integer-list keys on the frame axis (optionally followed by basic
+    indexing of each frame) of a local sharded array are read directly from the shard files
+    (:mod:`uwlpd.store.zarr_reads`, in parallel); every other key goes through zarr.
     """
 
     def __init__(self, array: zarr.Array[Any], committed: Mapping[str, tuple[int, int]] | None = None,

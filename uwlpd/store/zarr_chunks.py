@@ -208,6 +208,30 @@ class StoredChunks:
             data = data[:-CRC_NBYTES]
         self.codec.decode_into(data, out)
 
+    def plain_parts(self, nbytes: int, out: np.ndarray) -> tuple[bytearray, bytearray] | None:
+        """Buffers for the bytes around a chunk of ``nbytes`` stored bytes that may be a plain copy
+        of ``out``'s bytes: its header and its crc32c (each possibly empty); ``None`` when it cannot
+        be one. A read scatters the chunk into ``header, out, crc``; :meth:`check_plain` then says
+        whether it was."""
+        tail = CRC_NBYTES if self.checksum else 0
+        skip = self.codec.plain_prefix(nbytes - tail, out)
+        if skip is None:
+            return None
+        return bytearray(skip), bytearray(tail)
+
+    def check_plain(self, header: bytearray, crc: bytearray, nbytes: int, out: np.ndarray) -> bool:
+        """Whether the chunk scattered into ``header, out, crc`` (see :meth:`plain_parts`) was a
+        plain copy, ``out`` now holding its bytes; if not, the caller decodes ``header + out + crc``.
+
+        Raises:
+            ValueError: it was, and its checksum does not match.
+        """
+        if not self.codec.is_plain(bytes(header), nbytes - len(crc), out):
+            return False
+        if self.checksum:
+            _check_crc(crc32c.crc32c(out.data.cast("B"), crc32c.crc32c(bytes(header))), crc)
+        return True
+
     def read_direct(self, fd: int, offset: int, nbytes: int, out: np.ndarray) -> bool:
         """Read a chunk stored as a plain copy of its bytes straight from the file into ``out``,
         with one ``preadv`` and no decoding (its checksum checked).
@@ -219,17 +243,14 @@ class StoredChunks:
         Raises:
             ValueError: it was, and its checksum does not match.
         """
-        tail = CRC_NBYTES if self.checksum else 0
-        skip = self.codec.plain_prefix(nbytes - tail, out)
-        if skip is None:
+        parts = self.plain_parts(nbytes, out)
+        if parts is None:
             return False
-        prefix, crc = bytearray(skip), bytearray(tail)
-        buffers = [b for b in (prefix, out.data.cast("B"), crc) if len(b)]
-        if os.preadv(fd, buffers, offset) != nbytes or not self.codec.is_plain(bytes(prefix), nbytes - tail, out):
+        header, crc = parts
+        buffers = [b for b in (header, out.data.cast("B"), crc) if len(b)]
+        if os.preadv(fd, buffers, offset) != nbytes:
             return False
-        if self.checksum:
-            _check_crc(crc32c.crc32c(out.data.cast("B"), crc32c.crc32c(bytes(prefix))), crc)
-        return True
+        return self.check_plain(header, crc, nbytes, out)
 
 
 def _check_crc(computed: int, stored: bytes | bytearray | memoryview) -> None:

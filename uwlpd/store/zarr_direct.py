@@ -4,7 +4,8 @@ zarr-python spends most of a single-frame read in its generic machinery (async t
 decoding, selection bookkeeping), not in I/O or decompression. For the one layout that uwlpd
 writes, a frame is one inner chunk of one shard file, so it can be read with a few system
 calls: open the shard, read its index (cached), ``pread`` the chunk and decode it straight
-into the output array. The same module encodes whole shards, so writers can produce shard
+into the output array (:mod:`uwlpd.store.zarr_reads` plans and runs such reads, many chunks in
+parallel; :func:`decode_chunk` here decodes one). The same module encodes whole shards, so writers can produce shard
 files in parallel without zarr's per-chunk overhead.
 
 Everything here reads and writes standard Zarr v3: the ``sharding_indexed`` codec with its
@@ -168,7 +169,6 @@ _index_lock = threading.Lock()
 _verified: set[tuple[str, int, int, int]] = set()
 VERIFIED_CACHE_SIZE = 1 << 20
 """Shard file versions whose crc32c was checked against a commit record, kept per process."""
-_scratch = threading.local()
 
 
 def clear_index_cache() -> None:
@@ -190,14 +190,14 @@ def verify_committed(layout: ShardLayout, shard: int, fd: int, path: str) -> Non
     size, crc = entry
     st = os.fstat(fd)
     if st.st_size != size:
-        raise _corrupt(path, f"it has {st.st_size} bytes, but the trial was committed with {size} (truncated or "
+        raise corrupt(path, f"it has {st.st_size} bytes, but the trial was committed with {size} (truncated or "
                              "replaced)")
     key = (path, st.st_ino, st.st_mtime_ns, st.st_size)
     if key in _verified:
         return
     computed = fd_checksum(fd, size)
     if computed != crc:
-        raise _corrupt(path, f"its checksum {computed:08x} is not the {crc:08x} the trial was committed with "
+        raise corrupt(path, f"its checksum {computed:08x} is not the {crc:08x} the trial was committed with "
                              "(replaced or damaged)")
     with _index_lock:
         if len(_verified) >= VERIFIED_CACHE_SIZE:
@@ -205,7 +205,8 @@ def verify_committed(layout: ShardLayout, shard: int, fd: int, path: str) -> Non
         _verified.add(key)
 
 
-def _corrupt(path: str, what: str) -> CorruptDataError:
+def corrupt(path: str, what: str) -> CorruptDataError:
+    """The error for a damaged shard file: ``what`` says how."""
     return CorruptDataError(f"shard {path} is damaged: {what}; re-write the trial or restore the file")
 
 
@@ -228,17 +229,17 @@ def shard_index(layout: ShardLayout, fd: int, path: str) -> list[tuple[int, int]
     data_end = st.st_size - size
     raw = os.pread(fd, size, data_end) if data_end >= 0 else b""
     if len(raw) != size:
-        raise _corrupt(path, f"{st.st_size} bytes cannot hold a {size}-byte shard index")
+        raise corrupt(path, f"{st.st_size} bytes cannot hold a {size}-byte shard index")
     stored_crc = int.from_bytes(raw[-CRC_NBYTES:], "little")
     if google_crc32c.value(raw[:-CRC_NBYTES]) != stored_crc:
-        raise _corrupt(path, "the crc32c of its index does not match")
+        raise corrupt(path, "the crc32c of its index does not match")
     pairs = np.frombuffer(raw, dtype="<u8", count=2 * layout.chunks_per_shard).reshape(-1, 2).tolist()
     entries: list[tuple[int, int] | None] = []
     for offset, nbytes in pairs:
         if offset == EMPTY and nbytes == EMPTY:
             entries.append(None)
         elif offset + nbytes > data_end:
-            raise _corrupt(path, f"a chunk at {offset}+{nbytes} lies outside its {data_end} data bytes")
+            raise corrupt(path, f"a chunk at {offset}+{nbytes} lies outside its {data_end} data bytes")
         else:
             entries.append((offset, nbytes))
     with _index_lock:
@@ -248,122 +249,20 @@ def shard_index(layout: ShardLayout, fd: int, path: str) -> list[tuple[int, int]
     return entries
 
 
-def _buffer(nbytes: int) -> memoryview:
-    buf: bytearray | None = getattr(_scratch, "buf", None)
-    if buf is None or len(buf) < nbytes:
-        buf = bytearray(max(nbytes, 1 << 16))
-        _scratch.buf = buf
-    return memoryview(buf)[:nbytes]
+def decode_chunk(layout: ShardLayout, path: str, data: memoryview, out: np.ndarray) -> None:
+    """Check and decode the stored bytes ``data`` of one inner chunk of the shard file ``path``
+    into ``out`` (C-contiguous, the chunk's shape): every read of a compressed chunk comes here.
 
-
-def read_frames(layout: ShardLayout, frames: range) -> np.ndarray:
-    """Frames ``frames`` (a range of valid, non-negative indices with a positive step).
-
-    Returns:
-        Array of shape ``(len(frames), *shape[1:])`` and the layout's dtype.
+    The chunk's codec is ``layout.codec`` (:func:`~uwlpd.store.zarr_chunks.stored_chunks`
+    chooses it from the array's metadata); it may be called from several threads at once.
 
     Raises:
-        CorruptDataError: a shard file is damaged.
+        CorruptDataError: the checksum does not match, or the chunk does not decode to ``out``.
     """
-    out = np.empty((len(frames), *layout.shape[1:]), dtype=layout.dtype)
-    pos = 0
-    while pos < len(frames):
-        shard = frames[pos] // layout.shard_frames
-        end = pos
-        while end < len(frames) and frames[end] // layout.shard_frames == shard:
-            end += 1
-        _read_from_shard(layout, shard, frames[pos:end], out[pos:end])
-        pos = end
-    return out
-
-
-def read_frame(layout: ShardLayout, frame: int) -> np.ndarray:
-    """One frame (a valid, non-negative index): array of shape ``shape[1:]``."""
-    return read_frames(layout, range(frame, frame + 1)).reshape(layout.shape[1:])
-
-
-def _read_from_shard(layout: ShardLayout, shard: int, frames: range, out: np.ndarray) -> None:
-    path = layout.shard_path(shard)
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except FileNotFoundError:
-        if shard in layout.committed:
-            raise _corrupt(path, "the file is missing, but the trial was committed with it") from None
-        out[...] = layout.fill_value
-        return
-    try:
-        verify_committed(layout, shard, fd, path)
-        index = shard_index(layout, fd, path)
-        first = shard * layout.shard_frames
-        rows = [divmod(f - first, layout.chunk_frames) for f in frames]
-        if layout.chunk_frames == 1:
-            _read_frame_chunks(layout, fd, path, index, [j for j, _ in rows], out)
-            return
-        data = _read_chunks(fd, path, index, sorted({j for j, _ in rows}))
-        chunk = np.empty(layout.chunk_shape, dtype=layout.dtype)
-        decoded = -1
-        for k, (j, r) in enumerate(rows):
-            if j != decoded:
-                _decode_chunk(layout, path, data.get(j), chunk)
-                decoded = j
-            out[k] = chunk[r]
-    finally:
-        os.close(fd)
-
-
-def _read_frame_chunks(
-    layout: ShardLayout, fd: int, path: str, index: list[tuple[int, int] | None], chunks: list[int],
-    out: np.ndarray,
-) -> None:
-    """One-frame chunks ``chunks`` of a shard into ``out`` (one frame each)."""
-    pending: list[tuple[int, int]] = []
-    for k, j in enumerate(chunks):
-        span = index[j]
-        if span is None:
-            out[k] = layout.fill_value
-        else:
-            try:
-                if not layout.codec.read_direct(fd, *span, out[k:k + 1]):
-                    pending.append((k, j))
-            except ValueError as exc:
-                raise _corrupt(path, f"a chunk does not decode ({exc})") from None
-    if pending:
-        data = _read_chunks(fd, path, index, sorted({j for _, j in pending}))
-        for k, j in pending:
-            _decode_chunk(layout, path, data.get(j), out[k:k + 1])
-
-
-def _decode_chunk(layout: ShardLayout, path: str, data: memoryview | None, out: np.ndarray) -> None:
-    if data is None:
-        out[...] = layout.fill_value
-        return
     try:
         layout.codec.decode_into(data, out)
     except (ValueError, RuntimeError) as exc:
-        raise _corrupt(path, f"a chunk does not decode ({exc})") from None
-
-
-def _read_chunks(
-    fd: int, path: str, index: list[tuple[int, int] | None], chunks: list[int]
-) -> dict[int, memoryview]:
-    """Stored bytes of the stored ones among ``chunks``; close chunks come in one read."""
-    spans = {j: span for j in chunks if (span := index[j]) is not None}
-    if not spans:
-        return {}
-    lo = min(offset for offset, _ in spans.values())
-    hi = max(offset + nbytes for offset, nbytes in spans.values())
-    if hi - lo <= 2 * sum(nbytes for _, nbytes in spans.values()):
-        buf = _buffer(hi - lo)
-        if os.preadv(fd, [buf], lo) != hi - lo:
-            raise _corrupt(path, "it ends before its last chunk")
-        return {j: buf[offset - lo:offset - lo + nbytes] for j, (offset, nbytes) in spans.items()}
-    out: dict[int, memoryview] = {}
-    for j, (offset, nbytes) in spans.items():
-        raw = os.pread(fd, nbytes, offset)
-        if len(raw) != nbytes:
-            raise _corrupt(path, "it ends before its last chunk")
-        out[j] = memoryview(raw)
-    return out
+        raise corrupt(path, f"a chunk does not decode ({exc})") from None
 
 
 # --- writing -------------------------------------------------------------------------------
