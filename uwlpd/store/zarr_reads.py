@@ -45,6 +45,8 @@ _pool_lock = threading.Lock()
 _pool: tuple[int, int, ThreadPoolExecutor] | None = None
 """(process id, workers, pool): a pool made before a fork has no threads in the child."""
 _threads: int | None = None
+_cpus: tuple[int, int] | None = None
+"""(process id, CPUs it may run on), found once per process."""
 
 
 # --- threads ---------------------------------------------------------------------------------
@@ -57,17 +59,22 @@ def read_threads() -> int:
     Raises:
         ReadThreadsError: the environment variable is not a positive integer.
     """
+    global _cpus
     if _threads is not None:
         return _threads
     value = os.environ.get(READ_THREADS_ENV, "").strip()
+    if not value and _cpus is not None and _cpus[0] == os.getpid():
+        return _cpus[1]
     if value:
         if not value.isdigit() or int(value) < 1:
             raise ReadThreadsError(f"{READ_THREADS_ENV}={value!r} is not a positive number of threads")
         return int(value)
     try:
-        return max(1, len(os.sched_getaffinity(0)))
+        cpus = max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # not on Linux
-        return max(1, os.cpu_count() or 1)
+        cpus = max(1, os.cpu_count() or 1)
+    _cpus = (os.getpid(), cpus)
+    return cpus
 
 
 def set_read_threads(threads: int | None) -> None:
@@ -134,6 +141,9 @@ def read_frames(layout: ShardLayout, frames: Sequence[int]) -> np.ndarray:
         CorruptDataError: a shard file is damaged, or missing although committed.
     """
     out = np.empty((len(frames), *layout.shape[1:]), dtype=layout.dtype)
+    if len(frames) == 1 and layout.chunk_frames == 1:
+        _read_one(layout, frames[0], out)
+        return out
     by_shard: dict[int, list[tuple[int, int]]] = {}
     for k, frame in enumerate(frames):
         by_shard.setdefault(frame // layout.shard_frames, []).append((k, frame))
@@ -146,6 +156,28 @@ def read_frames(layout: ShardLayout, frames: Sequence[int]) -> np.ndarray:
 def read_frame(layout: ShardLayout, frame: int) -> np.ndarray:
     """One frame (a valid, non-negative index): array of shape ``shape[1:]``."""
     return read_frames(layout, range(frame, frame + 1)).reshape(layout.shape[1:])
+
+
+def _read_one(layout: ShardLayout, frame: int, out: np.ndarray) -> None:
+    """One frame of one-frame chunks (a random read): a plain copy comes with one ``preadv``."""
+    shard, j = divmod(frame, layout.shard_frames)
+    path = layout.shard_path(shard)
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except FileNotFoundError:
+        if shard in layout.committed:
+            raise corrupt(path, "the file is missing, but the trial was committed with it") from None
+        out[...] = layout.fill_value
+        return
+    try:
+        verify_committed(layout, shard, fd, path)
+        span = shard_index(layout, fd, path)[j]
+        if span is None:
+            out[...] = layout.fill_value
+        else:
+            _read_group(layout, _Shard(fd, path, []), [_Chunk(*span, out)], out)
+    finally:
+        os.close(fd)
 
 
 def _read_shards(layout: ShardLayout, shards: list[tuple[int, list[tuple[int, int]]]], out: np.ndarray) -> None:
