@@ -451,6 +451,16 @@ def _load() -> str:
         return "unknown"
 
 
+def _cpu_pressure() -> str:
+    """The host's CPU pressure stall, "some" (share of time a task waited for a CPU), avg10/avg60."""
+    try:
+        with open("/proc/pressure/cpu") as fh:
+            fields = dict(kv.split("=") for kv in fh.readline().split()[1:])
+        return f"{fields['avg10']} % / {fields['avg60']} %"
+    except (OSError, KeyError, ValueError):
+        return "unknown"
+
+
 def _cpu_model() -> str:
     try:
         with open("/proc/cpuinfo") as fh:
@@ -487,7 +497,7 @@ def main(argv: list[str] | None = None) -> None:
     start = time.perf_counter()
     make = realistic_trial if args.data == "realistic" else robot_arrays
     data = make(args.frames, 480, 640, thermal_shape=(512, 640), seed=args.seed)
-    print(f"load average {_load()} at the start")
+    print(f"load average {_load()}, CPU pressure (avg10 / avg60) {_cpu_pressure()} at the start")
     print(f"{_cpu_model()}, {os.cpu_count()} CPUs, python {platform.python_version()}; "
           f"{args.data} data, {args.frames} frames, generated in {time.perf_counter() - start:.1f} s; "
           f"{sum(a.nbytes for a in data.values()) / 1e6:,.0f} MB uncompressed")
@@ -507,7 +517,8 @@ def main(argv: list[str] | None = None) -> None:
     if args.codecs:
         print()
         print(codec_table(data))
-    print(f"\ntotal {time.perf_counter() - start:.0f} s; load average {_load()} at the end")
+    print(f"\ntotal {time.perf_counter() - start:.0f} s; load average {_load()}, "
+          f"CPU pressure {_cpu_pressure()} at the end")
 
 
 if __name__ == "__main__":

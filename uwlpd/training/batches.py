@@ -16,6 +16,7 @@ import numpy as np
 
 from uwlpd.errors import require
 from uwlpd.loaders.datasets import FrameDataset, LoaderParams, SequenceDataset
+from uwlpd.store.zarr_reads import set_read_threads
 from uwlpd.training.config import Phase, TrainParams
 
 require("torch", "models")
@@ -98,7 +99,9 @@ def phase_dataset(params: TrainParams, dataset: str, trial_ids: Sequence[str],
 
 
 def _worker_init(_: int) -> None:
+    """One thread per worker process for torch and for decoding reads: the workers are the parallelism."""
     torch.set_num_threads(1)
+    set_read_threads(1)
 
 
 def phase_loader(params: TrainParams, data: FrameDataset | SequenceDataset, phase: Phase, first: int,
