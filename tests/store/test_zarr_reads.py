@@ -130,9 +130,15 @@ def test_reads_of_many_chunks_run_on_several_threads(arrays: dict[tuple[str, int
                                                      parallel: None, monkeypatch: pytest.MonkeyPatch) -> None:
     seen: set[str] = set()
     real = zarr_reads.decode_chunk
+    pool_decoded = threading.Event()
 
     def recording(*args: Any) -> None:
-        seen.add(threading.current_thread().name)
+        name = threading.current_thread().name
+        seen.add(name)
+        if name.startswith("uwlpd-read"):
+            pool_decoded.set()
+        elif len(seen) == 1:  # this thread waits on its first chunk until a pool thread took a unit
+            pool_decoded.wait(timeout=30)
         real(*args)
 
     monkeypatch.setattr(zarr_reads, "decode_chunk", recording)

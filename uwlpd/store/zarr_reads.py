@@ -5,10 +5,12 @@ file. The chunks a shard gives are read with one ``preadv`` of the byte range th
 (chunks that may be plain copies land straight in the output array, the rest in a scratch
 buffer), then each chunk's crc32c is checked and it is decoded into its place in the output
 with :func:`~uwlpd.store.zarr_direct.decode_chunk`. A read of at least
-:data:`PARALLEL_MIN_BYTES` is cut into one contiguous share of chunks per read thread; the
-calling thread takes the first share, a per-process pool the others. preadv, crc32c (the
+:data:`PARALLEL_MIN_BYTES` is cut into units of consecutive chunks, a few per read thread,
+which the calling thread and a per-process pool of threads take in turn. preadv, crc32c (the
 ``crc32c`` package) and the blosc, lz4 and zstd decoders of numcodecs release the GIL, so the
-shares run on separate cores. Smaller reads (one random frame) run on the calling thread alone.
+units run on separate cores; a thread takes the next unit when it is done with one, so threads
+that the system does not schedule leave their work to the others. Smaller reads (one random
+frame) run on the calling thread alone.
 
 Threads per read: :func:`read_threads` (the CPUs this process may run on, or the environment
 variable :data:`READ_THREADS_ENV`, or :func:`set_read_threads`).
@@ -34,6 +36,9 @@ READ_THREADS_ENV = "UWLPD_READ_THREADS"
 
 PARALLEL_MIN_BYTES = 1 << 20
 """Reads whose stored chunks decode to fewer bytes than this run on the calling thread."""
+
+UNITS_PER_THREAD = 4
+"""A parallel read is cut into this many units of consecutive chunks per read thread."""
 
 MAX_OPEN_SHARDS = 64
 """A read of more shards than this opens, reads and closes them this many at a time."""
@@ -245,21 +250,37 @@ def _chunk(layout: ShardLayout, span: tuple[int, int], rows: list[tuple[int, int
 
 
 def _run(layout: ShardLayout, shards: list[_Shard], out: np.ndarray) -> None:
-    """Read every planned chunk: on this thread, or in one share per read thread."""
+    """Read every planned chunk: on this thread, or shared out among the read threads.
+
+    The chunks are cut into :data:`UNITS_PER_THREAD` consecutive units per thread, which this
+    thread and the pool's take in turn; a pool thread that the system does not schedule leaves
+    its units to this one, so a busy machine reads as fast as one thread would.
+    """
     work = [(s, c) for s in shards for c in s.chunks]
     total = sum(c.dest.nbytes for _, c in work)
     threads = read_threads()
     if threads <= 1 or len(work) <= 1 or total < PARALLEL_MIN_BYTES:
         _read_share(layout, shards, out)
         return
-    shares = _split(work, total, min(threads, len(work)))
+    units = iter(_split(work, total, min(len(work), threads * UNITS_PER_THREAD)))
+    lock = threading.Lock()
+
+    def drain() -> None:
+        while True:
+            with lock:
+                unit = next(units, None)
+            if unit is None:
+                return
+            _read_share(layout, unit, out)
+
     pool = _executor(threads - 1)
-    futures: list[Future[None]] = [pool.submit(_read_share, layout, share, out) for share in shares[1:]]
+    futures: list[Future[None]] = [pool.submit(drain) for _ in range(threads - 1)]
     try:
-        _read_share(layout, shares[0], out)
+        drain()
     finally:
-        wait_all(futures)  # the shard files stay open until every share is done with them
-    for future in futures:
+        started = [f for f in futures if not f.cancel()]
+        wait_all(started)  # the shard files stay open until every unit is done with them
+    for future in started:
         future.result()
 
 
