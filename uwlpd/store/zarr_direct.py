@@ -31,7 +31,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-import google_crc32c
+import crc32c
 import numpy as np
 import zarr
 from zarr.codecs import (
@@ -231,7 +231,7 @@ def shard_index(layout: ShardLayout, fd: int, path: str) -> list[tuple[int, int]
     if len(raw) != size:
         raise corrupt(path, f"{st.st_size} bytes cannot hold a {size}-byte shard index")
     stored_crc = int.from_bytes(raw[-CRC_NBYTES:], "little")
-    if google_crc32c.value(raw[:-CRC_NBYTES]) != stored_crc:
+    if crc32c.crc32c(raw[:-CRC_NBYTES]) != stored_crc:
         raise corrupt(path, "the crc32c of its index does not match")
     pairs = np.frombuffer(raw, dtype="<u8", count=2 * layout.chunks_per_shard).reshape(-1, 2).tolist()
     entries: list[tuple[int, int] | None] = []
@@ -299,7 +299,7 @@ def encode_shard(layout: ShardLayout, block: np.ndarray) -> list[Any]:
         parts.extend(buffers)
         offset += nbytes
     raw = index.tobytes()
-    parts.append(raw + google_crc32c.value(raw).to_bytes(CRC_NBYTES, "little"))
+    parts.append(raw + crc32c.crc32c(raw).to_bytes(CRC_NBYTES, "little"))
     return parts
 
 
