@@ -69,7 +69,7 @@ def test_walk_finds_every_kind_of_import() -> None:
     assert "uwlpd.ingest.batch" in found and "uwlpd.viz.calibration" in found["uwlpd.demo"]
 
 
-@pytest.mark.parametrize("contract_id", ["lower-rooms", "public-api", "viz-below-cli"])
+@pytest.mark.parametrize("contract_id", ["lower-rooms", "public-api", "viz-below-cli", "loaders-below-releases"])
 def test_no_direct_import_breaks_a_contract(contract_id: str) -> None:
     contract = contracts()[contract_id]
     as_packages = contract.get("as_packages", True)

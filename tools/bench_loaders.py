@@ -23,13 +23,13 @@ from torch.utils.data import DataLoader, Dataset
 
 import uwlpd
 from uwlpd.loaders import FULL_SIZE, FrameDataset, LoaderParams, SequenceDataset
-from uwlpd.loaders.datasets import read_window, to_sample
+from uwlpd.loaders.fields import read_fields
 from uwlpd.loaders.flowcache import FLOW_CACHE, compute_flow, flow_cache_attrs, precompute_flow
 from uwlpd.store.examples import robot_arrays, robot_meta
 
 
 class ArrayTrial:
-    """Just enough of :class:`uwlpd.Trial` for :func:`read_window`, backed by numpy arrays."""
+    """Just enough of :class:`uwlpd.Trial` for :func:`~uwlpd.loaders.fields.read_fields`, backed by numpy arrays."""
 
     def __init__(self, trial_id: str, arrays: dict[str, np.ndarray]) -> None:
         self.id, self.arrays = trial_id, arrays
@@ -67,10 +67,12 @@ class MemoryDataset(Dataset[dict[str, Any]]):
 
     def __getitem__(self, item: int) -> dict[str, Any]:
         trial_id, start = self.index[item]
-        window = read_window(self.trials[trial_id], start, start + self.length, self.params)
-        sample = to_sample(window, self.params, np.random.default_rng(item))
+        p = self.params
+        window = read_fields(self.trials[trial_id], start, start + self.length, p.fields, flow_size=p.size,
+                             flow_cache=p.flow_cache)
         if self.length == 1:
-            sample["input"], sample["target"] = sample["input"][0], sample["target"][0]
+            window = {k: v[0] for k, v in window.items()}
+        sample: dict[str, Any] = p.transform()(window, np.random.default_rng(item))
         return sample
 
 
@@ -87,7 +89,7 @@ def frames_per_s(
         loader = DataLoader(dataset, batch_size=batch, num_workers=2, shuffle=True,
                             worker_init_fn=worker_init, generator=torch.Generator().manual_seed(0))
         start = time.perf_counter()
-        count = sum(b["target"].shape[0] for b in loader) * frames_per_item
+        count = sum(b["label"].shape[0] for b in loader) * frames_per_item
         best = max(best, count / (time.perf_counter() - start))
     return best
 

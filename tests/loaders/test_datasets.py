@@ -28,7 +28,7 @@ def test_frame_shapes_early(dataset: Path, inputs: str) -> None:
     sample = ds[7]
     assert sample["input"].dtype == torch.float32
     assert tuple(sample["input"].shape) == (CHANNELS[inputs], 48, 64)
-    assert sample["target"].dtype == torch.int64 and tuple(sample["target"].shape) == (48, 64)
+    assert sample["label"].dtype == torch.int64 and tuple(sample["label"].shape) == (48, 64)
     assert (sample["trial"], sample["frame"]) == ("r1", 1)
     if inputs in ("rgb", "gray"):
         assert sample["input"].min() >= 0 and sample["input"].max() <= 1
@@ -46,7 +46,7 @@ def test_channels_match_the_frames(dataset: Path) -> None:
         liquid = opened.trials["r0"].labels.liquid[3]
     sample = FrameDataset(dataset, ["r0"], inputs="rgb+flow", size=SIZE)[3]
     np.testing.assert_allclose(sample["input"][:3].permute(1, 2, 0).numpy() * 255, color, atol=1e-3)
-    np.testing.assert_array_equal(sample["target"].numpy(), liquid)
+    np.testing.assert_array_equal(sample["label"].numpy(), liquid)
     flow = sample["input"][3:]
     np.testing.assert_allclose(flow[0] ** 2 + flow[1] ** 2, 1.0, atol=1e-5)  # sin^2 + cos^2
     assert (flow[2] >= 0).all()
@@ -55,19 +55,19 @@ def test_channels_match_the_frames(dataset: Path) -> None:
 def test_resize_to_full_size(dataset: Path) -> None:
     sample = FrameDataset(dataset, ["r0"], inputs="gray")[5]
     assert tuple(sample["input"].shape) == (1, 300, 400)
-    assert set(sample["target"].unique().tolist()) <= {0, 1} and sample["target"].sum() > 0
+    assert set(sample["label"].unique().tolist()) <= {0, 1} and sample["label"].sum() > 0
 
 
-def test_targets_and_objects(dataset: Path) -> None:
+def test_labels_and_objects(dataset: Path) -> None:
     with uwlpd.open_dataset(dataset) as opened:
         liquid_all = opened.trials["s0"].labels.liquid_all[2]
-    sim = FrameDataset(dataset, ["s0"], target="liquid_all", size=SIZE)[2]
-    np.testing.assert_array_equal(sim["target"].numpy(), liquid_all)
+    sim = FrameDataset(dataset, ["s0"], label="liquid_all", size=SIZE)[2]
+    np.testing.assert_array_equal(sim["label"].numpy(), liquid_all)
     objects = FrameDataset(dataset, ["s0"], inputs="objects", size=(13, 10))[2]
     assert tuple(objects["input"].shape) == (3, 10, 13)
     assert set(objects["input"].unique().tolist()) <= {0.0, 1.0}
     with pytest.raises(LoaderError, match="liquid_all"):
-        FrameDataset(dataset, ["r0"], target="liquid_all", size=SIZE)[0]
+        FrameDataset(dataset, ["r0"], label="liquid_all", size=SIZE)[0]
 
 
 def test_selection_by_query(dataset: Path) -> None:
@@ -83,7 +83,7 @@ def test_sequences(dataset: Path) -> None:
     ds = SequenceDataset(dataset, ["r0", "r1"], window=4, stride=2, inputs="gray+flow", size=SIZE)
     assert ds.index == [("r0", 0), ("r0", 2), ("r1", 0), ("r1", 2)]
     sample = ds[1]
-    assert tuple(sample["input"].shape) == (4, 4, 48, 64) and tuple(sample["target"].shape) == (4, 48, 64)
+    assert tuple(sample["input"].shape) == (4, 4, 48, 64) and tuple(sample["label"].shape) == (4, 48, 64)
     frames = FrameDataset(dataset, ["r0"], inputs="gray+flow", size=SIZE)
     torch.testing.assert_close(sample["input"][1], frames[3]["input"])  # window 2..5, its frame 3
     with pytest.raises(LoaderError, match="at least 32"):
@@ -95,14 +95,14 @@ def test_crops_seeded_with_liquid(dataset: Path) -> None:
     ds = FrameDataset(dataset, ["r0"], params=params)
     a, b = ds[4], ds[4]
     torch.testing.assert_close(a["input"], b["input"])
-    assert tuple(a["input"].shape) == (3, 160, 160) and a["target"].sum() > 0
+    assert tuple(a["input"].shape) == (3, 160, 160) and a["label"].sum() > 0
     first_epoch = [ds[i]["input"] for i in range(6)]
     ds.set_epoch(1)
     second_epoch = [ds[i]["input"] for i in range(6)]
     torch.testing.assert_close(ds[5]["input"], second_epoch[5])  # reproducible within an epoch
     assert any(not torch.equal(a, b) for a, b in zip(first_epoch, second_epoch, strict=True))
     seq = SequenceDataset(dataset, ["r1"], window=3, params=params)[1]
-    assert tuple(seq["input"].shape) == (3, 3, 160, 160) and seq["target"].sum() > 0
+    assert tuple(seq["input"].shape) == (3, 3, 160, 160) and seq["label"].sum() > 0
 
 
 def test_pickles_without_open_handles(dataset: Path) -> None:

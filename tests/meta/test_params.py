@@ -43,12 +43,18 @@ def test_the_loader_and_training_params_are_params_models_too() -> None:
 
 def test_a_check_across_fields_reads_as_its_own_sentence() -> None:
     pytest.importorskip("torch")
+    from uwlpd.loaders.params import LoaderParams
     from uwlpd.training.config import TrainParams
 
+    sentence = "late fusion needs two inputs (rgb+flow, gray+flow), not 'gray'"
+    with pytest.raises(ParamsError) as caught:
+        LoaderParams(inputs="gray", fusion="late")
+    assert caught.value.problems == (("", sentence),)
+    assert "(root)" not in str(caught.value) and "Value error" not in str(caught.value)
+    # Nested in the training parameters, it is the loader's problem (the CLI reads it as a sentence).
     with pytest.raises(ParamsError) as caught:
         TrainParams(inputs="gray", fusion="late")
-    assert caught.value.problems == (("", "late fusion needs two inputs (rgb+flow, gray+flow), not 'gray'"),)
-    assert "(root)" not in str(caught.value) and "Value error" not in str(caught.value)
+    assert caught.value.problems == (("loader", sentence),)
 
 
 def _stderr(*args: str) -> str:

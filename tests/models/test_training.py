@@ -25,7 +25,7 @@ def test_fcn_loss_goes_down(tmp_path: Path) -> None:
     losses = []
     for _ in range(15):
         optimiser.zero_grad()
-        loss = liquid_loss(model(batch["input"]), batch["target"])
+        loss = liquid_loss(model(batch["input"]), batch["label"])
         loss.backward()
         optimiser.step()
         losses.append(loss.item())

@@ -24,7 +24,7 @@ def test_resolve_device() -> None:
 
 
 def test_to_device_moves_tensors_inside_batches() -> None:
-    batch = {"input": (torch.zeros(2), torch.ones(3)), "target": torch.zeros(1), "ids": ["a", "b"], "n": 2}
+    batch = {"input": (torch.zeros(2), torch.ones(3)), "label": torch.zeros(1), "ids": ["a", "b"], "n": 2}
     moved = to_device(batch, torch.device("cpu"))
     assert isinstance(moved["input"], tuple) and torch.equal(moved["input"][1], torch.ones(3))
-    assert moved["ids"] == ["a", "b"] and moved["n"] == 2 and moved["target"].device.type == "cpu"
+    assert moved["ids"] == ["a", "b"] and moved["n"] == 2 and moved["label"].device.type == "cpu"

@@ -96,7 +96,7 @@ def test_init_copies_the_weights_that_fit(dataset: Path, tmp_path: Path) -> None
 
 
 def test_tracking_on_sim_trials(dataset: Path, tmp_path: Path) -> None:
-    params = fast_params(model="lstm-fcn", inputs="objects", target="liquid_all", pretrain_steps=0, steps=1,
+    params = fast_params(model="lstm-fcn", inputs="objects", label="liquid_all", pretrain_steps=0, steps=1,
                          batch_size=1)
     result = train(DataSelection(dataset=str(dataset), query='domain == "sim"'), tmp_path / "run", params,
                    progress=False)

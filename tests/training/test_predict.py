@@ -12,7 +12,7 @@ import torch
 
 import uwlpd
 from uwlpd.evaluation import precision_recall_curves
-from uwlpd.loaders.datasets import LoaderParams, read_window
+from uwlpd.loaders.datasets import LoaderParams, paper_window
 from uwlpd.models import baseline_from_frames, build_model, liquid_confidence
 from uwlpd.training import DataSelection, EvalParams, TrainParams, run_predictor
 from uwlpd.training.predict import BaselinePredictor, ModelPredictor
@@ -30,8 +30,8 @@ def _trial(dataset: Path, trial_id: str = "r1") -> Any:
 
 
 def _inputs(trial: Any, inputs: str = "gray+flow") -> torch.Tensor:
-    window = read_window(trial, 0, len(trial), LoaderParams(inputs=inputs, size=SIZE))
-    return torch.from_numpy(np.concatenate(window["images"], axis=1))
+    x: torch.Tensor = paper_window(trial, 0, len(trial), LoaderParams(inputs=inputs, size=SIZE))["input"]
+    return x
 
 
 def test_mf_fcn_sees_the_window_ending_at_each_frame(dataset: Path) -> None:
@@ -69,7 +69,7 @@ def test_chunked_baseline_equals_the_whole_sequence(dataset: Path) -> None:
 
 
 class _Oracle:
-    name, size, target = "oracle", SIZE, "liquid"
+    name, size, label = "oracle", SIZE, "liquid"
 
     def predict(self, trial: Any) -> Iterator[tuple[np.ndarray, np.ndarray]]:
         for start in range(0, len(trial), 4):

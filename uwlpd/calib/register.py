@@ -71,6 +71,31 @@ def register_into(frame: np.ndarray, thermal_map: MapLike, out: np.ndarray) -> N
     _warp(np.asarray(frame).astype(out.dtype, copy=False), _as_map(thermal_map), out, cv2.BORDER_REPLICATE)
 
 
+def register_frame(frame: np.ndarray, thermal_map: ThermalMap, color_size: tuple[int, int],
+                   depth_mm: np.ndarray | None = None) -> np.ndarray:
+    """One thermal frame registered to the color image, float32.
+
+    Each pixel is sampled at its own depth where the calibration has its parallax and
+    ``depth_mm`` is given (:class:`BoxRegistration`), else at the calibration's reference depth
+    (:func:`register`). Outside the thermal view the nearest edge value is repeated
+    (:func:`valid_mask` and ``labels/valid`` say which pixels are seen).
+
+    Args:
+        frame: (h, w) thermal values (counts, deg C or K: registration is linear in them).
+        thermal_map: the calibration's thermal -> color map.
+        color_size: (width, height) of the color image.
+        depth_mm: (H, W) uint16 depth registered to color, 0 = no reading; or None.
+
+    Returns:
+        (H, W) float32 in the frame's units.
+    """
+    values = np.asarray(frame, np.float32)
+    if thermal_map.parallax is not None and depth_mm is not None:
+        box = (0, 0, int(color_size[0]), int(color_size[1]))
+        return np.asarray(BoxRegistration(values, depth_mm, thermal_map, box).values, np.float32)
+    return np.asarray(register(values, thermal_map, color_size), np.float32)
+
+
 OCCLUSION_M = 0.02
 """A point this much farther than the nearest point on its thermal ray is behind it, m."""
 

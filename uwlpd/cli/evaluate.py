@@ -37,8 +37,6 @@ def parse_slacks(text: str) -> tuple[int, ...]:
 def evaluate(source: str, dataset: str, output: str, query: str | None, split: str | None,
              trials: tuple[str, ...], slack: str, size: str | None, step: int | None, device: str) -> None:
     """Evaluate SOURCE (a run directory, or `baseline`) on DATASET."""
-    from uwlpd.loaders.selection import select_trials
-    from uwlpd.store.dataset import open_dataset
     from uwlpd.training.config import DataSelection
     from uwlpd.training.runner import EvalParams, write_evaluation
     from uwlpd.training.runner import evaluate as run
@@ -46,8 +44,7 @@ def evaluate(source: str, dataset: str, output: str, query: str | None, split: s
     params = EvalParams(slacks_px=parse_slacks(slack), size=parse_size(size) if size else None, step=step,
                         device=device)
     data = DataSelection(dataset=dataset, query=query, split=split, trials=trials or None)
-    with open_dataset(dataset) as ds:
-        total = len(select_trials(ds, data.trials, query, split))
+    total = len(data.trial_ids())
     with progress_bar(total=total, desc="evaluate", unit="trial") as bar:
         result = run(source, data, params, progress=lambda _t: bar.update())
     paths = write_evaluation(result, output)

@@ -69,14 +69,13 @@ def precompute() -> None:
 def flow(dataset: str, query: str | None, split: str | None, size: str, overwrite: bool, wait_s: float) -> None:
     """Write cache/flow (T, H, W, 3) float16 sin/cos/magnitude into each trial of DATASET."""
     from uwlpd.loaders.flowcache import precompute_flow
-    from uwlpd.loaders.selection import select_trials
-    from uwlpd.store.dataset import open_dataset
+    from uwlpd.training.config import DataSelection
 
     wh = parse_size(size)
-    with open_dataset(dataset) as ds:
-        total = len(select_trials(ds, None, query, split))
+    trial_ids = DataSelection(dataset=dataset, query=query, split=split).trial_ids()
+    total = len(trial_ids)
     with progress_bar(total=total, desc="flow", unit="trial") as bar:
-        written = precompute_flow(dataset, query=query, split=split, size=wh, overwrite=overwrite,
+        written = precompute_flow(dataset, trial_ids, size=wh, overwrite=overwrite,
                                   progress=lambda _t: bar.update(), wait_s=wait_s)
     click.echo(f"{dataset}: cache/flow at {wh[0]}x{wh[1]} written for {len(written)} trial(s), "
                f"{total - len(written)} already current")

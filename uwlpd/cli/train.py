@@ -13,7 +13,9 @@ from uwlpd.cli.sim import parse_size
 
 _PARAM_OPTIONS = ("model", "inputs", "fusion", "target", "steps", "pretrain_steps", "batch_size", "lr",
                   "not_liquid_weight", "crop_px", "window", "unroll", "stride", "seed", "workers", "threads",
-                  "checkpoint_every", "keep_checkpoints", "log_every", "init_from", "device")
+                  "checkpoint_every", "keep_checkpoints", "log_every", "init_from", "device", "ignore_invalid")
+"""Options that set :class:`~uwlpd.training.TrainParams` fields, by their flat names
+(:meth:`~uwlpd.training.TrainParams.flat`; the loader's are moved into ``loader``)."""
 
 
 def quiet() -> bool:
@@ -41,9 +43,27 @@ def train_params(options: dict[str, Any], base: dict[str, Any] | None = None) ->
     Raises:
         ParamsError: the parameters are invalid.
     """
+    from uwlpd.errors import ParamsError
+    from uwlpd.meta.base import format_problems
     from uwlpd.training.config import TrainParams
 
-    return TrainParams(**{**(base or {}), **_given(options)})
+    try:
+        return TrainParams(**{**(base or {}), **_given(options)})
+    except ParamsError as exc:  # name the loader's fields by their options (--size, not loader.size)
+        problems = tuple((_option_of(loc), msg) for loc, msg in exc.problems)
+        raise ParamsError(format_problems(exc.what, problems), exc.what, problems) from None
+
+
+def _option_of(loc: str) -> str:
+    """``loader.size`` -> ``size``, ``loader.label`` -> ``target`` (the option that sets it), ``loader`` -> ``""``."""
+    head, _, rest = loc.partition(".")
+    if head != "loader":
+        return loc
+    if not rest:  # a check across the loader's fields reads as its own sentence
+        return ""
+    field, _, tail = rest.partition(".")
+    option = "target" if field == "label" else field
+    return f"{option}.{tail}" if tail else option
 
 
 def _flag(name: str) -> str:
@@ -66,7 +86,7 @@ def resumed_run(run_dir: str, dataset: str | None, selection: dict[str, Any], op
     from uwlpd.training.rundir import RunDir
 
     stored = RunDir(run_dir).read_info()
-    old = stored.params.model_dump()
+    old = stored.params.flat()
     changed = [k for k, v in _given(options).items()
                if k not in RESUMABLE_CHANGES and _normal(v) != _normal(old[k])]
     data = stored.data.model_dump()
@@ -79,7 +99,7 @@ def resumed_run(run_dir: str, dataset: str | None, selection: dict[str, Any], op
         raise UserError(f"--resume: {run_dir} was trained with other options ({detail}); a resumed run may "
                         f"change only {allowed}. Leave the others out (they come from {run_dir}/run.json) "
                         "or train into a new run directory")
-    return stored.data, train_params(options, old)
+    return stored.data, train_params(options, stored.params.model_dump())
 
 
 def _shown(value: Any) -> str:
@@ -101,6 +121,9 @@ def _normal(value: Any) -> Any:
 @click.option("--fusion", type=click.Choice(["early", "late"]), default=None, help="[default: early]")
 @click.option("--target", type=click.Choice(["liquid", "liquid_all"]), default=None,
               help="Visible liquid (detection) or all liquid (sim tracking).  [default: liquid]")
+@click.option("--ignore-invalid", is_flag=True, default=None,
+              help="Leave pixels the thermal camera does not see (labels/valid = 0) out of the loss.  "
+              "[default: count every pixel, the paper's]")
 @click.option("--query", default=None, help="Train on the trials matching this query.")
 @click.option("--split", default=None, help="Train on this split of the dataset's release.")
 @click.option("--trial", "trials", multiple=True, help="Train on these trial ids (repeat).")

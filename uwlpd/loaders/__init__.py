@@ -1,9 +1,13 @@
-"""Loaders: network inputs (gray, optical flow, resizing, crops), PyTorch datasets, the flow cache.
+"""Loaders: named fields of frames, transforms (the paper's inputs among them), PyTorch datasets.
 
-:mod:`uwlpd.loaders.inputs` needs only numpy and OpenCV; :class:`FrameDataset`,
-:class:`SequenceDataset` and :class:`LoaderParams` need torch (``pip install 'uwlpd[models]'``)
-and are imported on first use, as are the flow cache (:mod:`uwlpd.loaders.flowcache`:
-``precompute_flow``, ``cached_flow``) and ``select_trials``.
+:class:`FieldDataset` / :class:`FieldSequenceDataset` serve the fields you pick
+(:data:`FIELDS`: color, depth in metres, thermal in kelvin, labels, valid, time, intrinsics);
+:mod:`uwlpd.loaders.transforms` resizes, crops and builds the paper's network inputs, which
+:class:`FrameDataset` / :class:`SequenceDataset` (:class:`LoaderParams`) serve. See docs/loaders.md.
+
+:mod:`uwlpd.loaders.inputs` needs only numpy and OpenCV; the datasets need torch
+(``pip install 'uwlpd[models]'``) and, like the fields, transforms, flow cache
+(:mod:`uwlpd.loaders.flowcache`) and ``select_trials``, are imported on first use.
 """
 
 from __future__ import annotations
@@ -28,16 +32,21 @@ from uwlpd.loaders.inputs import (
 )
 
 _LAZY = {
-    "FrameDataset": "datasets", "SequenceDataset": "datasets", "LoaderParams": "datasets", "TARGETS": "datasets",
+    "FrameDataset": "datasets", "SequenceDataset": "datasets", "LoaderParams": "params", "LABELS": "params",
+    "FieldDataset": "datasets", "FieldSequenceDataset": "datasets", "paper_window": "datasets",
+    "FIELDS": "fields", "read_fields": "fields",
+    "Compose": "transforms", "CropAroundLiquid": "transforms", "PaperInputs": "transforms", "Resize": "transforms",
+    "paper_transform": "transforms",
     "FLOW_CACHE": "flowcache", "cached_flow": "flowcache", "precompute_flow": "flowcache",
     "select_trials": "selection",
 }
 
 __all__ = [
-    "CROP_PX", "FARNEBACK", "FLOW_CACHE", "FULL_SIZE", "INPUT_KINDS", "TARGETS", "TRACKING_SIZE",
-    "FrameDataset", "LoaderParams", "SequenceDataset", "cached_flow", "crop_window", "farneback_flow",
-    "flow_channels", "frame_flow", "input_channels", "one_hot_objects", "precompute_flow", "resize_image",
-    "resize_labels", "select_trials", "to_gray",
+    "CROP_PX", "FARNEBACK", "FIELDS", "FLOW_CACHE", "FULL_SIZE", "INPUT_KINDS", "LABELS", "TRACKING_SIZE",
+    "Compose", "CropAroundLiquid", "FieldDataset", "FieldSequenceDataset", "FrameDataset", "LoaderParams",
+    "PaperInputs", "Resize", "SequenceDataset", "cached_flow", "crop_window", "farneback_flow",
+    "flow_channels", "frame_flow", "input_channels", "one_hot_objects", "paper_transform", "paper_window",
+    "precompute_flow", "read_fields", "resize_image", "resize_labels", "select_trials", "to_gray",
 ]
 
 

@@ -129,7 +129,7 @@ class FlowSource:
 
 def precompute_flow(
     dataset: str | os.PathLike[str], trials: Sequence[str] | None = None, *, query: str | None = None,
-    split: str | None = None, size: tuple[int, int] = I.FULL_SIZE, overwrite: bool = False,
+    size: tuple[int, int] = I.FULL_SIZE, overwrite: bool = False,
     progress: Callable[[str], None] | None = None, wait_s: float = 0.0,
 ) -> list[str]:
     """Write ``cache/flow`` into every selected trial that lacks a current one.
@@ -139,7 +139,8 @@ def precompute_flow(
 
     Args:
         dataset: path or URL of the dataset.
-        trials, query, split: the selection (:func:`~uwlpd.loaders.selection.select_trials`).
+        trials, query: the selection (:func:`~uwlpd.loaders.selection.select_trials`; resolve a
+            release split to trial ids first).
         size: (width, height) the loaders will work at.
         overwrite: recompute a flow that is already current.
         progress: called with each trial id when it is done (written or already current).
@@ -150,7 +151,7 @@ def precompute_flow(
     """
     written: list[str] = []
     with DatasetWriter.open(dataset, wait_s=wait_s) as writer, open_dataset(dataset) as ds:
-        for trial_id in select_trials(ds, trials, query, split):
+        for trial_id in select_trials(ds, trials, query):
             trial = ds.trial(trial_id)
             if overwrite or cached_flow(trial, size) is None:
                 writer.add_derived(trial_id, FLOW_CACHE, FlowSource(trial.color, size), attrs=flow_cache_attrs(size))

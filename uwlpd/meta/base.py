@@ -82,6 +82,11 @@ def validation_problems(exc: ValidationError, union_tags: tuple[str, ...] = ()) 
         if parts and parts[0] in union_tags:
             parts = parts[1:]
         msg = err["msg"]
+        inner = (err.get("ctx") or {}).get("error")
+        if isinstance(inner, ParamsError) and inner.problems:  # a nested *Params model: its own fields
+            prefix = ".".join(str(p) for p in parts)
+            problems += [(".".join(p for p in (prefix, loc) if p), m) for loc, m in inner.problems]
+            continue
         if err["type"] == "extra_forbidden":
             msg = "unknown field (not part of the schema)"
         elif err["type"] == "value_error":

@@ -96,6 +96,16 @@ class ThermalRadiometry(StrictModel):
         scale, offset = self.cf_scale_offset()
         return np.asarray(counts, np.float32) * np.float32(scale) + np.float32(offset)
 
+    def kelvin(self, counts: np.ndarray) -> np.ndarray:
+        """Counts (any shape) in kelvin, float32: ``counts * scale_k_per_count + offset_k``.
+
+        Raises:
+            NoTemperatureError: a relative profile.
+        """
+        if self.scale_k_per_count is None or self.offset_k is None:
+            raise NoTemperatureError("relative thermal counts have no temperature scale")
+        return np.asarray(counts, np.float32) * np.float32(self.scale_k_per_count) + np.float32(self.offset_k)
+
     def as_text(self) -> str:
         """The text form :func:`parse_radiometry` reads back: ``relative`` or ``linear:SCALE,OFFSET``."""
         if self.kind == "relative":

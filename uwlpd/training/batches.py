@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from uwlpd.errors import require
-from uwlpd.loaders.datasets import FrameDataset, LoaderParams, SequenceDataset
+from uwlpd.loaders.datasets import FrameDataset, SequenceDataset
 from uwlpd.training.config import Phase, TrainParams
 
 require("torch", "models")
@@ -81,16 +81,10 @@ class EpochSamples(TorchDataset[dict[str, Any]]):
         return self.inner[index]
 
 
-def loader_params(params: TrainParams, phase: Phase) -> LoaderParams:
-    """The loader parameters of a phase: crops in pre-training, full frames after."""
-    return LoaderParams(inputs=params.inputs, fusion=params.fusion, target=params.target, size=params.size,
-                        crop_px=params.crop_px if phase == "pretrain" else None, seed=params.seed)
-
-
 def phase_dataset(params: TrainParams, dataset: str, trial_ids: Sequence[str],
                   phase: Phase) -> FrameDataset | SequenceDataset:
     """Frames (FCN) or windows (MF-FCN: ``window``, LSTM-FCN: ``unroll`` frames) of the trials."""
-    lp = loader_params(params, phase)
+    lp = params.phase_loader(phase)
     if params.model == "fcn":
         return FrameDataset(dataset, list(trial_ids), params=lp)
     return SequenceDataset(dataset, list(trial_ids), window=params.frames_per_sample,
@@ -116,24 +110,26 @@ def model_input(batch: dict[str, Any]) -> torch.Tensor | tuple[torch.Tensor, ...
     return x if isinstance(x, torch.Tensor) else tuple(x)
 
 
-def logits_and_target(model: nn.Module, params: TrainParams,
-                      batch: dict[str, Any]) -> tuple[torch.Tensor, torch.Tensor]:
-    """Forward a batch; the target it is scored against (MF-FCN: the window's last frame)."""
-    x, y = model_input(batch), batch["target"]
+def logits_and_label(model: nn.Module, params: TrainParams,
+                     batch: dict[str, Any]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
+    """Forward a batch; the label it is scored against (MF-FCN: the window's last frame) and the
+    ``valid`` mask of the same frames when the loss ignores invalid pixels (else None)."""
+    x, y = model_input(batch), batch["label"]
+    valid = batch["valid"] if params.loader.ignore_invalid else None
     if params.model == "fcn":
-        return model(x), y
+        return model(x), y, valid
     if params.model == "mf-fcn":
-        return model(x), y[:, -1]
+        return model(x), y[:, -1], None if valid is None else valid[:, -1]
     logits, _ = model(x)
-    return logits, y
+    return logits, y, valid
 
 
 def train_step(model: nn.Module, optimizer: torch.optim.Optimizer, params: TrainParams,
                batch: dict[str, Any]) -> tuple[float, float]:
-    """One optimizer step; returns (loss, fraction of liquid pixels in the target)."""
+    """One optimizer step; returns (loss, fraction of liquid pixels in the label)."""
     optimizer.zero_grad(set_to_none=True)
-    logits, target = logits_and_target(model, params, batch)
-    loss = liquid_loss(logits, target, params.not_liquid_weight)
+    logits, label, valid = logits_and_label(model, params, batch)
+    loss = liquid_loss(logits, label, params.not_liquid_weight, valid)
     loss.backward()  # type: ignore[no-untyped-call]
     optimizer.step()
-    return float(loss.detach()), float(target.float().mean())
+    return float(loss.detach()), float(label.float().mean())

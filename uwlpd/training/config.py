@@ -9,12 +9,15 @@ frames; batch 32 for the FCN, 1 for the MF-FCN (windows of 32 frames), 5 for the
 
 from __future__ import annotations
 
-from typing import ClassVar, Literal
+from typing import Any, ClassVar, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from uwlpd.loaders.inputs import CROP_PX, FULL_SIZE, INPUT_KINDS
+from uwlpd.loaders.inputs import CROP_PX
+from uwlpd.loaders.params import LoaderParams
+from uwlpd.loaders.selection import select_trials
 from uwlpd.meta.base import ParamsModel
+from uwlpd.store.dataset import Dataset, open_dataset
 
 MODEL_NAMES = ("fcn", "mf-fcn", "lstm-fcn")
 """Networks a run can train (``uwlpd.models.MODELS``)."""
@@ -30,16 +33,48 @@ RESUMABLE_CHANGES = frozenset(
 """Fields a resumed run may change; every other field must equal the stored run's."""
 
 
+LOADER_OPTIONS = {"inputs": "inputs", "fusion": "fusion", "target": "label", "label": "label", "size": "size",
+                  "crop_px": "crop_px", "ignore_invalid": "ignore_invalid", "flow_cache": "flow_cache"}
+"""Flat names (``uwlpd train`` options, ``run.json`` before the loader was nested) -> the
+:class:`~uwlpd.loaders.LoaderParams` field they set; ``target`` is the old name of ``label``."""
+
+TRAIN_LOADER_DEFAULTS: dict[str, Any] = {"inputs": "gray+flow", "crop_px": CROP_PX}
+"""Where a training run's loader differs from :class:`~uwlpd.loaders.LoaderParams`' own defaults."""
+
+
+def _nest_loader(data: dict[str, Any]) -> dict[str, Any]:
+    """Move flat loader options into ``loader`` (over the training defaults); ``seed`` seeds the crops
+    too unless the loader sets its own."""
+    given = data.get("loader") or {}
+    if isinstance(given, LoaderParams):
+        given = given.model_dump(include=given.model_fields_set)
+    loader = {**TRAIN_LOADER_DEFAULTS, **given}
+    rest = {}
+    for key, value in data.items():
+        if key in LOADER_OPTIONS:
+            loader[LOADER_OPTIONS[key]] = value
+        elif key != "loader":
+            rest[key] = value
+    if "seed" in rest and "seed" not in given:
+        loader["seed"] = rest["seed"]
+    return {**rest, "loader": loader}
+
+
 class TrainParams(ParamsModel):
     """How a network is trained (``run.json`` keeps them; ``uwlpd train`` flags set them).
 
+    The data side is one :class:`~uwlpd.loaders.LoaderParams`, ``loader``: its ``inputs``,
+    ``fusion``, ``label``, ``size``, ``crop_px`` (the pre-training crop; full-frame steps use
+    whole frames), ``ignore_invalid`` and ``flow_cache``. They may also be given flat
+    (``TrainParams(inputs="rgb", size=(64, 48))``, the ``uwlpd train`` options, and ``run.json``
+    files written before the loader was nested, with ``target`` for ``label``): they are moved
+    into ``loader``. Loader fields not given take the recipe's defaults: ``gray+flow`` inputs,
+    160 px crops, and ``seed`` for the crops.
+
     Attributes:
         model: ``fcn``, ``mf-fcn`` or ``lstm-fcn``.
-        inputs: input type (``rgb``, ``gray``, ``flow``, ``rgb+flow``, ``gray+flow``, ``objects``).
-        fusion: ``early`` or ``late`` (two-image inputs only).
-        target: ``liquid`` (visible; detection) or ``liquid_all`` (sim; tracking).
-        size: (width, height) full frames are resized to (paper: 400x300).
-        crop_px: side of the square pre-training crops around liquid (paper: 160).
+        loader: inputs, fusion, label, size (paper: 400x300), pre-training crop (paper: 160),
+            whether the loss ignores pixels outside ``valid`` (paper: no), crop seed.
         pretrain_steps: optimizer steps on crops (paper: 61,000); 0 skips pre-training.
         steps: optimizer steps on full frames after pre-training (paper: 61,000).
         batch_size: samples per step; None = the paper's (32 FCN, 1 MF-FCN, 5 LSTM-FCN).
@@ -49,7 +84,7 @@ class TrainParams(ParamsModel):
         unroll: LSTM-FCN frames per sample, the back-propagation length (paper: 32).
         stride: frames between the starts of two training windows (MF-FCN, LSTM-FCN);
             None = 8, a toolkit choice (the paper does not say).
-        seed: seeds the weights, the sample order and the crops.
+        seed: seeds the weights and the sample order (and the crops, unless ``loader.seed`` is given).
         workers: DataLoader worker processes (0 = load in the training process).
         threads: torch CPU threads; None leaves torch's default.
         device: where the network trains: ``auto`` (a CUDA GPU when there is one, else the
@@ -65,11 +100,7 @@ class TrainParams(ParamsModel):
     what: ClassVar[str] = "training parameters"
 
     model: Literal["fcn", "mf-fcn", "lstm-fcn"] = "fcn"
-    inputs: str = "gray+flow"
-    fusion: Literal["early", "late"] = "early"
-    target: Literal["liquid", "liquid_all"] = "liquid"
-    size: tuple[int, int] = FULL_SIZE
-    crop_px: int = Field(CROP_PX, gt=0)
+    loader: LoaderParams = Field(default_factory=lambda: LoaderParams(**TRAIN_LOADER_DEFAULTS))
     pretrain_steps: int = Field(61_000, ge=0)
     steps: int = Field(61_000, ge=0)
     batch_size: int | None = Field(None, gt=0)
@@ -87,29 +118,32 @@ class TrainParams(ParamsModel):
     init_from: str | None = None
     device: str = "auto"
 
-    @field_validator("inputs")
+    @model_validator(mode="before")
     @classmethod
-    def _known_inputs(cls, value: str) -> str:
-        if value not in INPUT_KINDS:
-            raise ValueError(f"unknown inputs {value!r}; known: {', '.join(INPUT_KINDS)}")
-        return value
-
-    @field_validator("size")
-    @classmethod
-    def _positive_size(cls, value: tuple[int, int]) -> tuple[int, int]:
-        if min(value) < 1:
-            raise ValueError(f"size must be positive (width, height), got {value}")
-        return value
+    def _flat_loader_options(cls, data: Any) -> Any:
+        return _nest_loader(data) if isinstance(data, dict) else data
 
     @model_validator(mode="after")
     def _consistent(self) -> TrainParams:
-        if self.fusion == "late" and len(INPUT_KINDS[self.inputs]) != 2:
-            raise ValueError(f"late fusion needs two inputs (rgb+flow, gray+flow), not {self.inputs!r}")
-        if self.pretrain_steps and self.crop_px > min(self.size):
-            raise ValueError(f"a {self.crop_px}px crop does not fit {self.size[0]}x{self.size[1]} frames")
+        crop, size = self.loader.crop_px, self.loader.size
+        if self.pretrain_steps and crop is None:
+            raise ValueError("pre-training needs crops: set crop_px, or pretrain_steps 0")
+        if self.pretrain_steps and crop is not None and crop > min(size):
+            raise ValueError(f"a {crop}px crop does not fit {size[0]}x{size[1]} frames")
         if self.pretrain_steps + self.steps == 0:
             raise ValueError("nothing to train: pretrain_steps and steps are both 0")
         return self
+
+    def phase_loader(self, phase: Phase) -> LoaderParams:
+        """The loader of a phase: crops in pre-training, full frames after."""
+        return self.loader if phase == "pretrain" else self.loader.model_copy(update={"crop_px": None})
+
+    def flat(self) -> dict[str, Any]:
+        """The parameters by their ``uwlpd train`` option names (``target`` for ``loader.label``)."""
+        out = self.model_dump(exclude={"loader"})
+        loader = self.loader.model_dump()
+        out.update({option: loader[name] for option, name in LOADER_OPTIONS.items() if option != "label"})
+        return out
 
     @property
     def batch(self) -> int:
@@ -162,3 +196,26 @@ class DataSelection(BaseModel):
     query: str | None = None
     split: str | None = None
     trials: tuple[str, ...] | None = None
+
+    def select(self, dataset: Dataset) -> list[str]:
+        """The ids this selection names in an open dataset, in order: ``trials`` (or all), narrowed
+        to the query and to the split, which is resolved here through the dataset's release
+        (:func:`uwlpd.release.splits.split_trial_ids`) so the loaders only ever see ids.
+
+        Raises:
+            LoaderError: a trial id is not in the dataset.
+            QueryError: a bad query.
+            SplitError: the dataset is not in a release, or the release has no such split.
+        """
+        ids = select_trials(dataset, self.trials, self.query)
+        if self.split is not None:
+            from uwlpd.release.splits import split_trial_ids
+
+            in_split = set(split_trial_ids(dataset, self.split))
+            ids = [t for t in ids if t in in_split]
+        return ids
+
+    def trial_ids(self) -> list[str]:
+        """:meth:`select` on the dataset, opened for the purpose."""
+        with open_dataset(self.dataset) as ds:
+            return self.select(ds)

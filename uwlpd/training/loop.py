@@ -30,8 +30,6 @@ from pathlib import Path
 from typing import Any
 
 from uwlpd.errors import RunDirError, TrainingError, TrainingInterrupted, require
-from uwlpd.loaders.selection import select_trials
-from uwlpd.store.dataset import open_dataset
 from uwlpd.training.config import DataSelection, Phase, TrainParams
 from uwlpd.training.rundir import (
     RunDir,
@@ -82,8 +80,7 @@ class TrainResult:
 
 def resolve_trials(data: DataSelection) -> list[str]:
     """The trial ids a selection names (raises :class:`TrainingError` when it names none)."""
-    with open_dataset(data.dataset) as ds:
-        ids = select_trials(ds, data.trials, data.query, data.split)
+    ids = data.trial_ids()
     if not ids:
         raise TrainingError(f"no trials selected from {data.dataset} (query {data.query!r}, "
                             f"split {data.split!r})")
@@ -207,7 +204,7 @@ class _Session:
                 for batch in batches:
                     loss, liquid = train_step(self.model, self.optimizer, p, to_device(batch, self.device))
                     done += 1
-                    self.tracker.add(loss, liquid, int(batch["target"].shape[0]))
+                    self.tracker.add(loss, liquid, int(batch["label"].shape[0]))
                     bar.update()
                     bar.set_postfix(phase=phase, loss=f"{loss:.4f}")
                     self._record(done, phase, done == end)
@@ -325,7 +322,7 @@ def train(data: DataSelection, run_dir: str | os.PathLike[str], params: TrainPar
     trial_ids = resolve_trials(data)
     torch.manual_seed(p.seed)
     device = resolve_device(p.device)
-    model = build_model(p.model, p.inputs, p.fusion, **p.model_options()).to(device)
+    model = build_model(p.model, p.loader.inputs, p.loader.fusion, **p.model_options()).to(device)
     optimizer = torch.optim.Adam(model.parameters(), lr=p.lr)
     run = RunDir(run_dir)
     spec = model_spec(model)

@@ -34,7 +34,7 @@ require("torch", "models")
 import torch  # noqa: E402
 from torch import nn  # noqa: E402
 
-from uwlpd.loaders.datasets import LoaderParams, read_window, to_sample  # noqa: E402
+from uwlpd.loaders.datasets import paper_window  # noqa: E402
 from uwlpd.models.loss import liquid_confidence  # noqa: E402
 from uwlpd.models.registry import build_from_spec  # noqa: E402
 from uwlpd.training.device import resolve_device, to_device  # noqa: E402
@@ -48,7 +48,7 @@ class Predictor(Protocol):
 
     name: str
     size: tuple[int, int]
-    target: str
+    label: str
 
     def predict(self, trial: Any) -> Iterator[Chunk]:
         """Chunks of (confidence, truth) in frame order, covering every frame once."""
@@ -72,7 +72,7 @@ class ModelPredictor:
 
     Args:
         model: the network (its ``spec`` names the kind).
-        params: the run's :class:`TrainParams` (inputs, fusion, target, window).
+        params: the run's :class:`TrainParams` (its loader's inputs, fusion and label; window).
         size: evaluation (width, height); default the run's ``size``.
         chunk_frames: frames read and scored at once.
         name: shown in reports.
@@ -83,16 +83,15 @@ class ModelPredictor:
                  chunk_frames: int = 16, name: str = "model", device: str = "auto") -> None:
         self.device = resolve_device(device)
         self.model, self.params, self.name = model.to(self.device).eval(), params, name
-        self.size = _wh(size or params.size)
-        self.target: str = params.target
+        self.size = _wh(size or params.loader.size)
+        self.label: str = params.loader.label
         self.chunk = max(1, chunk_frames)
-        self.loader = LoaderParams(inputs=params.inputs, fusion=params.fusion, target=params.target,
-                                   size=self.size)
+        self.loader = params.loader.model_copy(update={"size": self.size, "crop_px": None,
+                                                       "ignore_invalid": False})
 
     def _inputs(self, trial: Any, start: int, stop: int) -> tuple[Any, np.ndarray]:
-        window = read_window(trial, start, stop, self.loader)
-        sample = to_sample(window, self.loader, np.random.default_rng(0))
-        return sample["input"], window["target"]
+        window = paper_window(trial, start, stop, self.loader)
+        return window["input"], window["label"].numpy()
 
     def predict(self, trial: Any) -> Iterator[Chunk]:
         """Chunks of (confidence, truth) over the trial, in frame order."""
@@ -157,7 +156,7 @@ class BaselinePredictor:
     """
 
     name = "baseline"
-    target = "liquid"
+    label = "liquid"
 
     def __init__(self, size: tuple[int, int] = I.FULL_SIZE, params: BaselineParams | None = None,
                  work_size: tuple[int, int] = I.FULL_SIZE, chunk_frames: int = 64) -> None:
@@ -218,6 +217,6 @@ def load_predictor(source: str | os.PathLike[str], size: tuple[int, int] | None 
         model.load_state_dict(state["model"])
     except RuntimeError as exc:
         raise RunDirError(f"the checkpoint in {run.path} does not fit its model: {exc}") from None
-    name = f"{info.params.model} {info.params.inputs} ({run.path.name}, step {state.get('step')})"
+    name = f"{info.params.model} {info.params.loader.inputs} ({run.path.name}, step {state.get('step')})"
     return ModelPredictor(model, info.params, size, chunk_frames, name, device)
 

@@ -25,7 +25,7 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict, ValidationError
 
 from uwlpd import __version__
-from uwlpd.errors import CheckpointError, RunDirError
+from uwlpd.errors import CheckpointError, ParamsError, RunDirError
 from uwlpd.training.config import RESUMABLE_CHANGES, DataSelection, TrainParams
 
 RUN_FILE = "run.json"
@@ -41,7 +41,13 @@ run (or its resumption) started."""
 
 
 class RunInfo(BaseModel):
-    """Contents of ``run.json``."""
+    """Contents of ``run.json``.
+
+    ``params`` written before the loader options were nested (``inputs``, ``target``, ``size``,
+    ``crop_px`` ... at the top level) read as today's :class:`TrainParams`
+    (:data:`~uwlpd.training.config.LOADER_OPTIONS`); the file is rewritten in today's shape only
+    when the run is resumed.
+    """
 
     model_config = ConfigDict(extra="forbid")
 
@@ -89,7 +95,7 @@ class RunDir:
                               "`uwlpd train`")
         try:
             return RunInfo.model_validate_json(self.run_file.read_text())
-        except ValidationError as exc:
+        except (ValidationError, ParamsError) as exc:
             raise RunDirError(f"{self.run_file} is not a valid run file: {exc}") from None
 
     def write_info(self, info: RunInfo) -> None:
@@ -111,7 +117,7 @@ def check_resumable(stored: RunInfo, params: TrainParams, data: DataSelection, t
 
     Only the fields in :data:`RESUMABLE_CHANGES` (e.g. ``steps``, to train longer) may differ.
     """
-    old, new = stored.params.model_dump(), params.model_dump()
+    old, new = stored.params.flat(), params.flat()
     changed = [k for k in old if k not in RESUMABLE_CHANGES and old[k] != new[k]]
     if stored.data != data:
         changed.append("data selection")

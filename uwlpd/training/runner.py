@@ -29,7 +29,6 @@ from pydantic import ConfigDict, Field
 from uwlpd.errors import EvaluationError
 from uwlpd.evaluation import DEFAULT_SLACKS_PX, PRCounts, PRCurve, default_thresholds, pr_auc
 from uwlpd.evaluation.table import write_pr_csv
-from uwlpd.loaders.selection import select_trials
 from uwlpd.meta.base import ParamsModel
 from uwlpd.store.dataset import open_dataset
 from uwlpd.training.config import DataSelection
@@ -121,7 +120,7 @@ def run_predictor(predictor: Predictor, data: DataSelection, params: EvalParams 
     frames = 0
     per_trial: dict[str, dict[int, float]] = {}
     with open_dataset(data.dataset) as ds:
-        ids = select_trials(ds, data.trials, data.query, data.split)
+        ids = data.select(ds)
         if not ids:
             raise EvaluationError(f"no trials selected from {data.dataset} (query {data.query!r})")
         for trial_id in ids:

@@ -7,7 +7,7 @@ import os
 import cv2
 import numpy as np
 
-from uwlpd.calib.register import BoxRegistration, register
+from uwlpd.calib.register import register_frame
 from uwlpd.errors import FrameIndexError
 from uwlpd.meta.geometry import ThermalMap
 from uwlpd.store.dataset import Dataset, Trial
@@ -50,15 +50,13 @@ def trial_panel(dataset: Dataset, trial: Trial, frame: int) -> np.ndarray:
 def thermal_on_color(trial: Trial, index: int, thermal_map: ThermalMap) -> np.ndarray:
     """One thermal frame registered to the color image: (H, W) float32, deg C, or raw counts
     where the trial's radiometry is relative; each pixel at its own depth where the calibration
-    has its parallax and the trial has depth (else at the calibration's reference depth)."""
+    has its parallax and the trial has depth (else at the calibration's reference depth;
+    :func:`uwlpd.calib.register.register_frame`)."""
     relative = not trial.thermal_radiometry.has_temperature
     thermal = np.asarray(trial.thermal[index], np.float32) if relative else np.asarray(trial.thermal_c(index))
     height, width = trial.color.shape[1:3]
-    if thermal_map.parallax is not None and "depth" in trial.arrays:
-        values = BoxRegistration(thermal, trial.depth[index], thermal_map, (0, 0, width, height)).values
-    else:
-        values = register(thermal, thermal_map, (width, height))
-    return np.asarray(values, np.float32)
+    depth = trial.depth[index] if "depth" in trial.arrays else None
+    return register_frame(thermal, thermal_map, (width, height), depth)
 
 
 def _thermal_panel(trial: Trial, index: int, color: np.ndarray, thermal_map: ThermalMap) -> np.ndarray:
