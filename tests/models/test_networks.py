@@ -102,3 +102,28 @@ def test_loss_weights_not_liquid_by_a_tenth() -> None:
     assert liquid_loss(logits, target).item() == pytest.approx(math.log(2) * 1.3 / 4)
     sequence = liquid_loss(logits[:, None].repeat(1, 3, 1, 1, 1), target[:, None].repeat(1, 3, 1, 1))
     assert sequence.item() == pytest.approx(math.log(2) * 1.3 / 4)
+
+
+def test_loss_leaves_out_pixels_outside_valid() -> None:
+    # Logits (0, 0) give ln 2 per pixel; logits (0, 3) on a liquid pixel give ln(1 + e^-3).
+    logits = torch.zeros(1, 2, 2, 2)
+    logits[0, 1, 0, 1] = 3.0
+    label = torch.tensor([[[1, 1], [0, 0]]])
+    valid = torch.tensor([[[1, 1], [0, 1]]], dtype=torch.uint8)
+    # Counted: (0,0) liquid ln2, (0,1) liquid ln(1+e^-3), (1,1) not liquid 0.1 ln2; over 3 pixels.
+    by_hand = (math.log(2) + math.log(1 + math.exp(-3)) + 0.1 * math.log(2)) / 3
+    assert liquid_loss(logits, label, valid=valid).item() == pytest.approx(by_hand, rel=1e-6)
+    # What is outside valid contributes nothing: changing it changes neither the loss nor its gradient.
+    other = logits.clone()
+    other[0, :, 1, 0] = torch.tensor([5.0, -5.0])
+    both = torch.stack([logits[0], other[0]]).requires_grad_(True)
+    losses = [liquid_loss(both[i:i + 1], label, valid=valid) for i in range(2)]
+    assert losses[0].item() == pytest.approx(losses[1].item(), rel=1e-7)
+    grad = torch.autograd.grad(losses[0] + losses[1], both)[0]
+    assert grad[:, :, 1, 0].abs().max().item() == 0.0 and grad[:, :, 0, 0].abs().max().item() > 0
+    # Without valid (the paper): every pixel counts, over 4.
+    everything = (math.log(2) + math.log(1 + math.exp(-3)) + 0.2 * math.log(2)) / 4
+    assert liquid_loss(logits, label).item() == pytest.approx(everything, rel=1e-6)
+    assert liquid_loss(logits, label, valid=torch.zeros_like(valid)).item() == 0.0
+    with pytest.raises(ShapeError, match="valid must have the label's shape"):
+        liquid_loss(logits, label, valid=valid[0])

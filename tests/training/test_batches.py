@@ -2,7 +2,14 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
+import pytest
+import torch
+
 from uwlpd.training.batches import StepBatches, batch_keys
+
+from .conftest import fast_params
 
 
 def test_an_epoch_visits_each_sample_once() -> None:
@@ -22,3 +29,26 @@ def test_resumed_batches_continue_the_uninterrupted_order() -> None:
     whole = list(StepBatches(9, 2, 4, "pretrain", 0, 10))
     assert list(StepBatches(9, 2, 4, "pretrain", 6, 4)) == whole[6:]
     assert len(StepBatches(9, 2, 4, "pretrain", 6, 4)) == 4
+
+
+def test_ignore_invalid_brings_valid_into_the_batches_and_the_loss(dataset: Path) -> None:
+    """Robot frames have valid = 0 in their first two columns: with the option those pixels drop out."""
+    from uwlpd.models import build_model, liquid_loss
+    from uwlpd.training.batches import logits_and_label, phase_dataset
+
+    losses = {}
+    for ignore in (False, True):
+        params = fast_params(ignore_invalid=ignore, pretrain_steps=0)
+        data = phase_dataset(params, str(dataset), ["r0", "r1"], "full")
+        batch = torch.utils.data.default_collate([data[i] for i in range(4)])
+        assert ("valid" in batch) is ignore
+        torch.manual_seed(0)
+        model = build_model("fcn", "gray+flow").eval()
+        with torch.no_grad():
+            logits, label, valid = logits_and_label(model, params, batch)
+            losses[ignore] = liquid_loss(logits, label, params.not_liquid_weight, valid).item()
+        if ignore:
+            assert valid is not None and (valid[..., :2] == 0).all() and (valid[..., 2:] == 1).all()
+            by_hand = liquid_loss(logits[..., 2:], label[..., 2:], params.not_liquid_weight)  # the valid columns
+            assert losses[True] == pytest.approx(by_hand.item(), rel=1e-6)
+    assert losses[True] != pytest.approx(losses[False], rel=1e-4)

@@ -132,3 +132,45 @@ def test_a_signal_saves_a_checkpoint_and_resume_continues(dataset: Path, tmp_pat
     assert re.search(line, stderr), stderr
     code_, stdout, _ = run("train", "-o", str(out), "--steps", str(steps[0] + 1), "--resume", "--workers", "0")
     assert code_ == 0 and f"steps {steps[0]} -> {steps[0] + 1}" in stdout
+
+
+OLD_FLAT_PARAMS = {
+    "model": "fcn", "inputs": "gray+flow", "fusion": "early", "target": "liquid", "size": [64, 48], "crop_px": 160,
+    "pretrain_steps": 0, "steps": 1, "batch_size": 2, "lr": 0.0001, "not_liquid_weight": 0.1, "window": 32,
+    "unroll": 32, "stride": None, "seed": 0, "workers": 0, "threads": 2, "checkpoint_every": 1000,
+    "keep_checkpoints": 3, "log_every": 1, "init_from": None, "device": "auto",
+}
+"""``params`` of a run.json written before the loader options were nested under ``loader``."""
+
+
+def test_a_run_json_of_the_old_flat_shape_reads_and_resumes(dataset: Path, tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    code, _, _ = run("train", str(dataset), "-o", str(out), "--pretrain-steps", "0", "--steps", "1", "--batch-size",
+                     "2", *FAST)
+    assert code == 0
+    stored = json.loads((out / "run.json").read_text())
+    assert stored["params"]["loader"]["label"] == "liquid" and "target" not in stored["params"]
+    stored["params"] = OLD_FLAT_PARAMS
+    (out / "run.json").write_text(json.dumps(stored))
+    params = RunDir(out).read_info().params
+    assert (params.loader.inputs, params.loader.label, params.loader.size, params.loader.crop_px) == (
+        "gray+flow", "liquid", (64, 48), 160)
+    code, _, stderr = run("train", "-o", str(out), "--steps", "2", "--resume", "--size", "32x24")
+    assert code == 1 and "--size (64, 48) -> (32, 24)" in stderr, stderr
+    code, stdout, _ = run("train", "-o", str(out), "--steps", "2", "--resume", "--target", "liquid")
+    assert code == 0 and "steps 1 -> 2" in stdout
+    rewritten = json.loads((out / "run.json").read_text())["params"]
+    assert rewritten["loader"]["size"] == [64, 48] and "inputs" not in rewritten
+
+
+def test_ignore_invalid_is_an_option_kept_in_the_run(dataset: Path, tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    args = ("train", str(dataset), "-o", str(out), "--query", 'domain == "robot"', "--pretrain-steps", "0",
+            "--batch-size", "2", *FAST)
+    code, _, _ = run(*args, "--steps", "1", "--ignore-invalid")
+    assert code == 0 and RunDir(out).read_info().params.loader.ignore_invalid is True
+    code, stdout, _ = run("train", "-o", str(out), "--steps", "2", "--resume")  # kept, not reset by its absence
+    assert code == 0 and "steps 1 -> 2" in stdout and RunDir(out).read_info().params.loader.ignore_invalid
+    code, _, stderr = run("train", str(dataset), "-o", str(tmp_path / "sim"), "--query", 'domain == "sim"',
+                          "--steps", "1", "--pretrain-steps", "0", "--ignore-invalid", *FAST)
+    assert code == 1 and "labels/valid" in stderr and "Traceback" not in stderr, stderr
