@@ -126,3 +126,18 @@ def test_registered_thermal_needs_the_calibration(tmp_path: Path) -> None:
     raw = FieldDataset(path, fields=["thermal_raw", "thermal_counts"])[1]
     np.testing.assert_allclose(raw["thermal_raw"], arrays["thermal"][1] * 0.01, atol=1e-3)  # centikelvin
     np.testing.assert_array_equal(raw["thermal_counts"], arrays["thermal"][1])
+
+
+def test_the_loaders_doc_snippets_run(demo: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from ..docs.test_recipes import ROOT, code_blocks
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "ds.zarr").symlink_to(demo)
+    first, second = code_blocks(ROOT / "docs" / "loaders.md", "python")
+    names: dict[str, object] = {}
+    exec(compile(first, "docs/loaders.md", "exec"), names)
+    batch = names["batch"]
+    assert isinstance(batch, dict) and batch["thermal"].dtype == torch.float32 and batch["thermal"].ndim == 3
+    exec(compile(second, "docs/loaders.md", "exec"), names)
+    sample = names["ds"][0]  # type: ignore[index]
+    assert tuple(sample["input"].shape) == (4, 160, 160) and sample["label"].dtype == torch.int64
