@@ -30,6 +30,7 @@ from uwlpd.errors import (
 from uwlpd.meta.calibration import CalibrationMeta
 from uwlpd.meta.dataset import DatasetInfo
 from uwlpd.meta.radiometry import CENTIKELVIN, PRESETS, RELATIVE
+from uwlpd.meta.version import FORMAT_MAJOR, FORMAT_MINOR
 from uwlpd.store import layout
 from uwlpd.store.validate import validate_dataset
 
@@ -315,7 +316,7 @@ class BackendConformance:
                 uwlpd.open_dataset(filled)
 
     def test_newer_minor_ignores_new_fields(self, filled: Path) -> None:
-        self.set_root_attr(filled, layout.FORMAT_ATTR, "1.4")
+        self.set_root_attr(filled, layout.FORMAT_ATTR, f"{FORMAT_MAJOR}.{FORMAT_MINOR + 1}")
         self.set_trial_attr(filled, "r0", "future_field", {"x": 1})
         self.set_group_attr(filled, "calibrations/cal-1", "future_field", [1, 2])
         with uwlpd.open_dataset(filled) as ds:

@@ -21,6 +21,8 @@ class SyncResult:
         time_ns: (T,) int64 color stamps of the kept frames.
         color, depth, thermal: (T,) int64 indices into each stream's frames.
         quality: dropped and unmatched frame counts and the worst residuals.
+        depth_residual_ns, thermal_residual_ns: (T,) int64 |t_depth - t_color| and
+            |t_thermal - t_color| of each kept frame, ns (the frame index's sync residuals).
     """
 
     time_ns: np.ndarray
@@ -28,6 +30,8 @@ class SyncResult:
     depth: np.ndarray
     thermal: np.ndarray
     quality: Quality
+    depth_residual_ns: np.ndarray
+    thermal_residual_ns: np.ndarray
 
 
 def nearest(reference_ns: np.ndarray, stamps_ns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -82,7 +86,8 @@ def synchronise(recording: Recording, tolerance_ns: int | None = None) -> SyncRe
         max_residual_depth_ns=int(depth_res[keep].max()), max_residual_thermal_ns=int(thermal_res[keep].max()),
     )
     kept = np.flatnonzero(keep)
-    return SyncResult(color[kept], kept, depth_idx[kept], thermal_idx[kept], quality)
+    return SyncResult(color[kept], kept, depth_idx[kept], thermal_idx[kept], quality,
+                      depth_res[kept].astype(np.int64), thermal_res[kept].astype(np.int64))
 
 
 class Reindexed:

@@ -130,6 +130,14 @@ would be 3-8x smaller still but 3-15x slower on every random frame read."""
 SMALL = Codec("zstd", 3, "shuffle")
 """Small arrays that are not per frame (stamps, points)."""
 
+FRAME_INDEX = "frame_index"
+"""The trial's frame index (format 1.4), computed by the writer from the arrays it commits."""
+FRAME_INDEX_COLUMNS = ("time_ns", "liquid_px", "valid_px", "onset", "depth_residual_ns", "thermal_residual_ns",
+                       "dropped_before", "dropped_after")
+"""Columns of :data:`FRAME_INDEX`, in order (their meaning: :mod:`uwlpd.store.frames`)."""
+FRAME_INDEX_NULL = -1
+"""A value :data:`FRAME_INDEX` does not have (no ``labels/valid``, residuals not recorded)."""
+
 _U8 = np.dtype(np.uint8)
 _U16 = np.dtype(np.uint16)
 
@@ -153,6 +161,10 @@ TRIAL_ARRAYS: dict[str, ArraySpec] = {
                   description="object on top: 0 none, 1 source, 2 target, 3 liquid (simulated data)"),
         ArraySpec("labels/valid", _U8, ("T", "H", "W"), None, MASKS,
                   description="1 where the thermal camera sees the pixel"),
+        ArraySpec(FRAME_INDEX, np.dtype(np.int64), ("T", len(FRAME_INDEX_COLUMNS)), None, SMALL, per_frame=False,
+                  description="the frame index: one row per frame, columns named by the columns attribute, "
+                              "-1 where a value was not recorded (docs/format.md)",
+                  attrs={"columns": list(FRAME_INDEX_COLUMNS), "null_value": FRAME_INDEX_NULL}),
     )
 }
 """Every array a trial may hold, by name."""
@@ -164,8 +176,8 @@ REQUIRED_ARRAYS: dict[str, tuple[str, ...]] = {
 """Arrays a trial of each domain must have."""
 
 OPTIONAL_ARRAYS: dict[str, tuple[str, ...]] = {
-    "robot": (),
-    "sim": ("depth",),
+    "robot": (FRAME_INDEX,),
+    "sim": ("depth", FRAME_INDEX),
 }
 
 CALIBRATION_ARRAYS: dict[str, ArraySpec] = {

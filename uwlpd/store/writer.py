@@ -33,6 +33,7 @@ from uwlpd.store import layout
 from uwlpd.store.backend import Backend, backend_class, detect_format
 from uwlpd.store.catalog import catalog_attrs, catalog_rows, flatten_meta
 from uwlpd.store.checks import array_problems
+from uwlpd.store.frames import with_frame_index
 from uwlpd.store.lock import DatasetLock, acquire_lock
 from uwlpd.store.opening import open_backend, read_info
 
@@ -164,7 +165,9 @@ class DatasetWriter:
         Args:
             meta: TrialMeta (a model or a mapping, validated against the dataset vocabulary).
             arrays: name (``"color"``, ``"labels/liquid"``, ...) -> numpy array or any array
-                with ``shape``, ``dtype`` and slicing (read ``SHARD_FRAMES`` frames at a time).
+                with ``shape``, ``dtype`` and slicing (read ``SHARD_FRAMES`` frames at a time);
+                optionally the sync step's per-frame residuals (:data:`uwlpd.store.frames.SYNC_INPUTS`),
+                which go into the trial's frame index (:mod:`uwlpd.store.frames`, computed here).
             array_attrs: extra attributes per array (e.g. a thermal camera's model). The thermal
                 array's radiometry attributes come from ``meta.thermal_radiometry``; given ones
                 must agree with it.
@@ -180,6 +183,7 @@ class DatasetWriter:
         """
         trial = parse_trial_meta(meta, self._info.vocabulary)
         tid = trial.trial_id
+        arrays = with_frame_index(trial, arrays)
         problems = array_problems(tid, trial.domain, arrays)
         problems += _time_problems(tid, arrays.get("time_ns"))
         if problems:
