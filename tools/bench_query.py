@@ -5,12 +5,17 @@ drawn with a seeded RNG from the vocabularies and validated as TrialMeta), then 
 ``Catalog.query`` (compile included) for a few representative expressions against a plain
 Python list comprehension over the row dicts, run in the same process.
 
+Then the frame queries at the paper's scale: a frame table of 5,008,950 frames (the 10,122
+simulated sequences of 450 frames, 4,554,900 frames, and the 1,009 robot trials of 450 frames)
+generated in memory over the same catalog, timed through ``FrameTable.query`` (compile, the
+mask and the selected rows) against a hand-written numpy filter of the same columns.
+
 Usage::
 
-    python tools/bench_query.py [--runs 200] [--seed 0]
+    python tools/bench_query.py [--runs 200] [--frame-runs 30] [--seed 0]
 
-Exits 1 if the median of the main query is 10 ms or more, 2 if any query disagrees with its
-list-comprehension baseline.
+Exits 1 if the median of the main query is 10 ms or more or that of the main frame query 50 ms
+or more, 2 if any query disagrees with its baseline.
 """
 
 from __future__ import annotations
@@ -24,14 +29,19 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+import numpy as np
+
 from uwlpd.meta.trial import parse_trial_meta
 from uwlpd.meta.vocab import ROBOT_VOCABULARY, SIM_VOCABULARY
 from uwlpd.store.catalog import Catalog, Row, flatten_meta
+from uwlpd.store.frame_table import FrameTable
 from uwlpd.store.query import parse
 
 ROBOT_TRIALS = 1_009
 SIM_TRIALS = 10_122
 MAIN_LIMIT_MS = 10.0
+FRAMES_PER_TRIAL = 450
+FRAME_LIMIT_MS = 50.0
 
 Predicate = Callable[[Row], bool]
 
@@ -135,11 +145,91 @@ def bench_one(rows: list[Row], expression: str, predicate: Predicate, runs: int)
             "fresh": statistics.median(fresh), "baseline": statistics.median(baseline), "agrees": agrees}
 
 
+FrameBaseline = Callable[[dict[str, np.ndarray], Callable[[Predicate], np.ndarray]], np.ndarray]
+
+FRAME_QUERIES: list[tuple[str, str, FrameBaseline]] = [
+    ("main", 'liquid_px > 1000 and source == "mug"',
+     lambda c, per_trial: (c["liquid_px"] > 1000) & per_trial(lambda r: r.get("source") == "mug")),
+    ("frame only", "onset == true and dropped_before == false and liquid_px >= 500",
+     lambda c, per_trial: (c["onset"] != 0) & (c["dropped_before"] == 0) & (c["liquid_px"] >= 500)),
+    ("robot sync", 'domain == "robot" and thermal_residual_ns < 5000000 and valid_px >= 250000',
+     lambda c, per_trial: per_trial(lambda r: r.get("domain") == "robot") & (c["thermal_residual_ns"] >= 0)
+     & (c["thermal_residual_ns"] < 5_000_000) & (c["valid_px"] >= 250_000)),
+    ("either", 'frame < 10 or (fill == 90 and liquid_px > 20000)',
+     lambda c, per_trial: (c["frame"] < 10) | (per_trial(lambda r: r.get("fill") == 90) & (c["liquid_px"] > 20000))),
+    ("nulls", "valid_px == null and frame in [0, 100, 200]",
+     lambda c, per_trial: (c["valid_px"] == -1) & np.isin(c["frame"], [0, 100, 200])),
+]
+
+
+def build_frame_columns(n_trials: int, seed: int) -> dict[str, np.ndarray]:
+    """The frame index columns of ``n_trials`` trials of 450 frames (robot trials first, then sim):
+    liquid from a per-trial onset on, pixel counts, sync residuals (robot only), ~1 % dropped frames."""
+    rng = np.random.default_rng(seed)
+    n = n_trials * FRAMES_PER_TRIAL
+    frame = np.tile(np.arange(FRAMES_PER_TRIAL, dtype=np.int64), n_trials)
+    robot = np.arange(n) < ROBOT_TRIALS * FRAMES_PER_TRIAL
+    onset = np.repeat(rng.integers(20, 200, n_trials), FRAMES_PER_TRIAL)
+    wet = frame >= onset
+    step = np.where(rng.random(n) < 0.01, 66_666_666, 33_333_333)
+    dropped = step > 33_333_333
+    residual = rng.integers(0, 16_000_000, (2, n))
+    return {
+        "frame": frame, "time_ns": 1_700_000_000_000_000_000 + np.cumsum(step),
+        "liquid_px": np.where(wet, rng.integers(0, 40_000, n), 0),
+        "valid_px": np.where(robot, rng.integers(200_000, 307_200, n), -1),
+        "onset": wet.astype(np.int64),
+        "depth_residual_ns": np.where(robot, residual[0], -1), "thermal_residual_ns": np.where(robot, residual[1], -1),
+        "dropped_before": dropped.astype(np.int64), "dropped_after": np.roll(dropped, -1).astype(np.int64),
+    }
+
+
+def bench_frames(rows: list[Row], runs: int, seed: int) -> dict[str, dict[str, Any]]:
+    """Cold and warm timings (ms) of each frame query and of its numpy baseline."""
+    start = time.perf_counter()
+    columns = build_frame_columns(len(rows), seed)
+    catalog = Catalog(rows)
+    table = FrameTable(catalog, [FRAMES_PER_TRIAL] * len(rows), columns)
+    print(f"\nframe table: {len(table):,} frames ({SIM_TRIALS:,} x {FRAMES_PER_TRIAL} sim + {ROBOT_TRIALS:,} x "
+          f"{FRAMES_PER_TRIAL} robot), built in {time.perf_counter() - start:.1f} s")
+    counts = np.full(len(rows), FRAMES_PER_TRIAL)
+
+    def per_trial(predicate: Predicate) -> np.ndarray:
+        return np.repeat(np.array([predicate(r) for r in rows], dtype=bool), counts)
+
+    results = {}
+    for name, expression, baseline in FRAME_QUERIES:
+        parse.cache_clear()
+        cold = _time_ms(lambda e=expression: table.query(e), 1)[0]  # type: ignore[misc]
+        warm = _time_ms(lambda e=expression: table.query(e), runs)  # type: ignore[misc]
+        base = _time_ms(lambda b=baseline: np.flatnonzero(b(columns, per_trial)), runs)  # type: ignore[misc]
+        hits = table.query(expression).rows
+        results[name] = {"hits": len(hits), "cold": cold, "median": statistics.median(warm), "p95": _p95(warm),
+                         "baseline": statistics.median(base),
+                         "agrees": np.array_equal(hits, np.flatnonzero(baseline(columns, per_trial)))}
+    return results
+
+
+def _print_frames(results: dict[str, dict[str, Any]], runs: int) -> int:
+    print(f"{runs} runs per frame query; times in ms, compile included; baseline: hand-written numpy filter "
+          "(trial predicates in Python, spread with np.repeat)")
+    header = f"{'frame query':<12} {'hits':>9} " + " ".join(f"{c:>9}" for c in ("cold", "median", "p95", "baseline"))
+    print(header + f" {'ratio':>7}")
+    print("-" * (len(header) + 8))
+    status = 0
+    for name, r in results.items():
+        print(f"{name:<12} {r['hits']:>9} {r['cold']:>9.3f} {r['median']:>9.3f} {r['p95']:>9.3f} {r['baseline']:>9.3f} "
+              f"{r['baseline'] / r['median']:>6.2f}x" + ("" if r["agrees"] else "  MISMATCH"))
+        status = status or (0 if r["agrees"] else 2)
+    return status
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and print the table; return the exit status."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
     parser.add_argument("--runs", type=int, default=200, help="timed runs per query (default 200)")
-    parser.add_argument("--seed", type=int, default=0, help="RNG seed of the generated catalog")
+    parser.add_argument("--frame-runs", type=int, default=30, help="timed runs per frame query (default 30)")
+    parser.add_argument("--seed", type=int, default=0, help="RNG seed of the generated catalog and frames")
     args = parser.parse_args(argv)
     start = time.perf_counter()
     rows = build_rows(args.seed)
@@ -160,12 +250,16 @@ def main(argv: list[str] | None = None) -> int:
               + ("" if r["agrees"] else "  MISMATCH"))
         status = status or (0 if r["agrees"] else 2)
     print("ratio = baseline median / median; no-cache = median with the parse cache cleared before each run")
-    main_ms = results["main"]["median"]
-    if main_ms >= MAIN_LIMIT_MS:
-        print(f"FAIL: main query median {main_ms:.3f} ms >= {MAIN_LIMIT_MS} ms")
-        return 1
-    print(f"OK: main query median {main_ms:.3f} ms < {MAIN_LIMIT_MS} ms")
-    return status
+    frames = bench_frames(rows, args.frame_runs, args.seed)
+    status = status or _print_frames(frames, args.frame_runs)
+    print("ratio = baseline median / median")
+    failed = False
+    for label, ms, limit in (("main query", results["main"]["median"], MAIN_LIMIT_MS),
+                             ("main frame query", frames["main"]["median"], FRAME_LIMIT_MS)):
+        over = ms >= limit
+        failed = failed or over
+        print(f"{'FAIL' if over else 'OK'}: {label} median {ms:.3f} ms {'>=' if over else '<'} {limit} ms")
+    return 1 if failed else status
 
 
 if __name__ == "__main__":

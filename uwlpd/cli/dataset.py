@@ -13,9 +13,12 @@ from uwlpd.errors import DatasetExistsError
 from uwlpd.store.catalog import Catalog
 from uwlpd.store.convert import convert_dataset
 from uwlpd.store.dataset import Dataset, open_dataset
+from uwlpd.store.frame_table import FrameSelection
 from uwlpd.store.validate import validate_dataset
 
 TABLE_COLUMNS = ["trial_id", "domain", "source", "target", "fill", "trajectory", "motion", "collection"]
+FRAME_TABLE_COLUMNS = ["trial_id", "frame", "time_ns", "liquid_px", "valid_px", "onset", "dropped_before",
+                       "dropped_after"]
 
 
 def describe(ds: Dataset) -> str:
@@ -70,16 +73,24 @@ def info(dataset: str, as_json: bool) -> None:
 @click.option("--json", "as_json", is_flag=True, help="The same as --format json.")
 @click.option("-o", "--output", default=None, type=click.Path(dir_okay=False),
               help="Write to this file instead of standard output (required for --format parquet).")
+@click.option("--frames", "frames", is_flag=True,
+              help="Select frames instead of trials: EXPRESSION over frame fields (liquid_px, valid_px, onset, "
+                   "...) and trial variables, e.g. 'liquid_px > 1000 and source == \"mug\"' (docs/query.md).")
 @handle_errors
-def query(dataset: str, expression: str, fmt: str, as_json: bool, output: str | None) -> None:
+def query(dataset: str, expression: str, fmt: str, as_json: bool, output: str | None, frames: bool) -> None:
     """Print the trials of DATASET that match EXPRESSION, e.g. 'source == "mug" and fill >= 60'.
 
     CSV and Parquet have one column per catalog field, typed as docs/query.md says, and one row
     per matching trial; --format json prints a JSON array of the matching rows (docs/cli.md).
+    With --frames: one row per matching frame (trial_id, frame and the frame fields); --format ids
+    prints 'TRIAL_ID FRAME' lines.
     """
     fmt = "json" if as_json else fmt
     if fmt == "parquet" and output is None:
         raise UserError("--format parquet writes a binary file: give it with -o FILE")
+    if frames:
+        _query_frames(dataset, expression, fmt, output)
+        return
     with open_dataset(dataset) as ds:
         selected = ds.catalog.subset(expression)
     if fmt == "parquet":
@@ -101,6 +112,31 @@ def _query_text(selected: Catalog, fmt: str) -> str:
     return f"{_table(rows)}\n({len(rows)} trial{'s' if len(rows) != 1 else ''})"
 
 
+def _query_frames(dataset: str, expression: str, fmt: str, output: str | None) -> None:
+    with open_dataset(dataset) as ds:
+        with progress_bar(total=len(ds.trial_ids), desc="frame index", unit="trial", leave=False) as bar:
+            table = ds.frame_table(progress=lambda _tid: bar.update())
+        selected = table.query(expression)
+    if fmt == "parquet":
+        assert output is not None
+        selected.to_parquet(output)
+        click.echo(f"wrote {len(selected)} frame{'s' if len(selected) != 1 else ''} to {output}", err=True)
+        return
+    _emit(_frames_text(selected, fmt), output)
+
+
+def _frames_text(selected: FrameSelection, fmt: str) -> str:
+    if fmt == "ids":
+        return "\n".join(f"{tid} {frame}" for tid, frame in selected.pairs())
+    if fmt == "json":
+        return json.dumps(selected.to_rows(), indent=2)
+    if fmt == "csv":
+        return selected.to_csv().rstrip("\n")
+    rows = selected.to_rows()
+    shown = [{k: r[k] for k in FRAME_TABLE_COLUMNS} for r in rows]
+    return f"{_table(shown, FRAME_TABLE_COLUMNS)}\n({len(rows)} frame{'s' if len(rows) != 1 else ''})"
+
+
 def _emit(text: str, output: str | None) -> None:
     if output is None:
         if text:
@@ -110,8 +146,8 @@ def _emit(text: str, output: str | None) -> None:
         f.write(text + "\n" if text else "")
 
 
-def _table(rows: Sequence[Mapping[str, object]]) -> str:
-    columns = [c for c in TABLE_COLUMNS if any(c in r for r in rows)] or ["trial_id"]
+def _table(rows: Sequence[Mapping[str, object]], wanted: Sequence[str] = TABLE_COLUMNS) -> str:
+    columns = [c for c in wanted if any(c in r for r in rows)] or ["trial_id"]
     cells = [[("" if r.get(c) is None else str(r.get(c))) for c in columns] for r in rows]
     widths = [max([len(c), *(len(row[i]) for row in cells)]) for i, c in enumerate(columns)]
     lines = ["  ".join(c.ljust(w) for c, w in zip(columns, widths, strict=True))]

@@ -9,6 +9,7 @@ Layout of a release (``docs/releases.md``)::
     RELEASE/
       dataset.zarr/ | dataset.h5   the dataset store, content version set to the release's
       trials.csv                   the catalog, one row per trial
+      frames.parquet               the frame table, one row per frame (trial_id, frame, frame fields)
       README.md                    dataset card
       croissant.json               Croissant 1.0 JSON-LD with RAI fields
       manifest.json                sha256 + size of every other file, digests, versions, splits
@@ -35,6 +36,7 @@ from uwlpd.release.hashing import FileTree, default_workers, hash_files, storage
 from uwlpd.release.manifest import (
     CARD_NAME,
     CROISSANT_NAME,
+    FRAMES_TABLE_NAME,
     MANIFEST_NAME,
     STORE_NAMES,
     TRIALS_TABLE_NAME,
@@ -170,6 +172,7 @@ def _build_in(tmp: Path, job: _Job) -> ReleaseManifest:
             check_version_bump(job.parent.manifest, job.version, manifest, diff)
             changes = diff.lines()
         summary = summarize(ds, manifest.splits, store, changes)
+        ds.frames.all().to_parquet(tmp / FRAMES_TABLE_NAME)
     _write_documents(tmp, summary)
     tree = FileTree.at(tmp)
     sizes = tree.sizes()

@@ -26,6 +26,8 @@ SIGNATURE_NAME = "manifest.json.sig"
 CARD_NAME = "README.md"
 CROISSANT_NAME = "croissant.json"
 TRIALS_TABLE_NAME = "trials.csv"
+FRAMES_TABLE_NAME = "frames.parquet"
+"""The frame table of a release: one row per frame (trial_id, frame and the frame fields)."""
 STORE_NAMES = {"zarr": "dataset.zarr", "hdf5": "dataset.h5"}
 """Path of the dataset store inside a release, by store format."""
 

@@ -23,6 +23,7 @@ from uwlpd.errors import CorruptDataError
 from uwlpd.meta.trial import RobotTrialMeta, SimTrialMeta
 from uwlpd.store import tables
 from uwlpd.store.layout import CATALOG_CRC_ATTR, CATALOG_ROWS_ATTR
+from uwlpd.store.query_syntax import Expr, field_names
 from uwlpd.store.tables import ColumnType, column_type
 
 Scalar = str | int | float | bool | None
@@ -193,6 +194,14 @@ class Catalog:
         from uwlpd.store.query import compile_query
 
         query = compile_query(expression, self.fields)
+        return query.evaluate(self._columns, len(self.rows), self._cache)
+
+    def evaluate(self, expr: Expr) -> np.ndarray:
+        """Boolean mask (len(self),) of the rows that satisfy a parsed expression (its fields
+        are the catalog's; :meth:`mask` checks them)."""
+        from uwlpd.store.query import CompiledQuery
+
+        query = CompiledQuery("", expr, frozenset(field_names(expr)))
         return query.evaluate(self._columns, len(self.rows), self._cache)
 
     def query(self, expression: str) -> list[str]:

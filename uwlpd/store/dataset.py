@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 from collections import Counter
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from functools import cached_property
 from types import TracebackType
 from typing import Any
@@ -29,6 +29,8 @@ from uwlpd.store import layout
 from uwlpd.store.backend import ArrayHandle, Backend
 from uwlpd.store.catalog import Catalog, catalog_rows, flatten_meta
 from uwlpd.store.checks import array_problems
+from uwlpd.store.frame_table import FrameSelection, FrameTable, build_frame_table
+from uwlpd.store.frames import trial_frame_index
 from uwlpd.store.opening import format_version, open_backend, read_info
 from uwlpd.store.writer import DatasetWriter
 
@@ -381,6 +383,30 @@ class Dataset:
     def query(self, expression: str) -> list[str]:
         """Ids of the trials matching ``expression`` (DESIGN.md query language)."""
         return self.catalog.query(expression)
+
+    @cached_property
+    def frames(self) -> FrameTable:
+        """Every frame of the complete trials, in catalog order: the frame index joined with the
+        catalog (:mod:`uwlpd.store.frame_table`). Built on first use from the trials' stored frame
+        indexes; a trial written before format 1.4 gets its index computed from its labels."""
+        return self.frame_table()
+
+    def frame_table(self, progress: Callable[[str], None] | None = None) -> FrameTable:
+        """Build the frame table (``progress`` is called with each trial id as it is read);
+        :attr:`frames` keeps it."""
+        def index_of(trial_id: str) -> tuple[np.ndarray, bool]:
+            trial = self.trial(trial_id)
+            return trial_frame_index(trial.meta, trial.arrays)
+
+        table = build_frame_table(self.catalog, index_of, progress)
+        self.__dict__["frames"] = table
+        return table
+
+    def query_frames(self, expression: str) -> FrameSelection:
+        """The frames matching ``expression`` over frame fields and trial variables, e.g.
+        ``liquid_px > 1000 and source == "mug"`` (docs/query.md); ``.pairs()`` gives
+        ``(trial_id, frame)``, ``.to_arrow()`` and friends a table."""
+        return self.frames.query(expression)
 
     def counts(self) -> dict[str, dict[str, dict[str, int]]]:
         """Per domain, per experimental variable, how many trials have each value."""

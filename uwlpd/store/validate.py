@@ -17,6 +17,7 @@ from uwlpd.store.backend import ArrayHandle
 from uwlpd.store.catalog import catalog_rows, flatten_meta
 from uwlpd.store.commit import check_record
 from uwlpd.store.dataset import AnyMeta, Dataset, Trial, open_dataset
+from uwlpd.store.frames import index_problems
 from uwlpd.store.leftovers import find_leftovers
 
 
@@ -30,6 +31,7 @@ class Report:
     trials: int = 0
     calibrations: int = 0
     unrecorded: int = 0
+    unindexed: int = 0
 
     @property
     def ok(self) -> bool:
@@ -42,7 +44,8 @@ def validate_dataset(url: str, *, deep: bool = False) -> Report:
     Every committed trial and calibration is checked against its commit record (format 1.3):
     each stored file present with its size and crc32c (local Zarr; HDF5: chunk counts and
     bytes), its metadata's crc32c, its arrays' shapes and dtypes; the catalog against its
-    checksum and the trials' metadata. ``deep`` also reads and checks every chunk.
+    checksum and the trials' metadata; each trial's frame index against its stamps. ``deep`` also reads and
+    checks every chunk and recomputes each frame index from the labels.
 
     Opening errors (not a dataset, newer format major, bad DatasetInfo) are raised as the
     usual typed errors; everything found after that is collected in the :class:`Report`.
@@ -72,6 +75,11 @@ def validate_dataset(url: str, *, deep: bool = False) -> Report:
             report.warnings += [f"{layout.TRIALS}/{n}: left over from an interrupted write; safe to delete"
                                 for n in ds.backend.children(layout.TRIALS) if layout.is_hidden(n)]
         _check_catalog(ds, report, metas)
+        if report.unindexed:
+            report.warnings.append(
+                f"{report.unindexed} trial(s) have no frame index ({layout.FRAME_INDEX}, written before format 1.4): "
+                "frame queries compute it from their labels on open, without sync residuals"
+            )
         if report.unrecorded:
             report.warnings.append(
                 f"{report.unrecorded} trial(s) or calibration(s) have no commit record (written before format 1.3): "
@@ -164,6 +172,8 @@ def _check_trial(ds: Dataset, tid: str, where: str, report: Report, deep: bool, 
         report.problems += _attr_problems(tid, name, array.handle)
     if "thermal" in trial.arrays:
         report.problems += _radiometry_problems(trial)
+    report.problems += index_problems(trial.meta, trial.arrays, deep=deep)
+    report.unindexed += layout.FRAME_INDEX not in trial.arrays
     cal = trial.meta.calibration_id
     if cal is not None and cal not in ds.calibration_ids:
         report.problems.append(f"trial {tid!r}: calibration_id {cal!r} is not in the dataset")
