@@ -103,3 +103,11 @@ def test_the_card_says_which_robot_trials_are_synthetic(tmp_path: Path) -> None:
     assert "heated water" not in cards["synthetic"]
     assert "1 of the 2 robot trials are real and 1 synthetic" in cards["mixed"]
     assert "Simulated sequences" not in cards["real"]  # no sim trials in these releases
+
+
+def test_release_frame_table(release: Path) -> None:
+    pq = pytest.importorskip("pyarrow.parquet")
+    with uwlpd.open_dataset(release / "dataset.zarr") as ds:
+        expected = ds.frames.all().to_rows()
+    assert expected and pq.read_table(release / "frames.parquet").to_pylist() == expected
+    assert "frames.parquet" in read_manifest(release).files

@@ -38,9 +38,6 @@ NULLABLE: Final = frozenset({"valid_px", "depth_residual_ns", "thermal_residual_
 OUTPUT_COLUMNS: Final = ("trial_id", *FRAME_FIELDS)
 """Columns of a frame table written out: the trial id, then the frame fields."""
 
-_ARROW = {"int": "int64", "bool": "bool_"}
-
-
 class FrameTable:
     """Every frame of a set of trials, in catalog order, with the trials' catalog rows.
 
@@ -183,10 +180,11 @@ class FrameSelection:
         pa: Any = require("pyarrow", "tables")
         ids = pa.array(self.table.catalog.ids, type=pa.string()).take(pa.array(self.table.trial_index[self.rows]))
         arrays = [ids]
+        types = {"int": pa.int64(), "bool": pa.bool_()}
         for name, kind in FRAME_FIELDS.items():
             column = self.table.column(name)
             null = column.null[self.rows] if column.null is not None else None
-            arrays.append(pa.array(column.values[self.rows], type=getattr(pa, _ARROW[kind])(), mask=null))
+            arrays.append(pa.array(column.values[self.rows], type=types[kind], mask=null))
         return pa.table(arrays, names=list(OUTPUT_COLUMNS))
 
     def to_pandas(self) -> Any:
