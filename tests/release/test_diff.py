@@ -56,11 +56,12 @@ def test_diff_names_added_relabelled_and_fixed_trials(tmp_path: Path, dataset: P
     assert (result.a_version, result.b_version) == ("1.0.0", "2.0.0")
     assert result.added == ["r3"] and result.removed == [] and result.unchanged == 2
     assert set(result.changed) == {"r1", "r2"}
-    assert result.changed["r1"].arrays == {"frame_index": "changed", "labels/liquid": "changed"}
+    assert result.changed["r1"].arrays == {"cache/frame_index": "changed", "labels/liquid": "changed"}
     assert result.changed["r1"].attributes == {"provenance.groundtruth.threshold": "changed"}
     assert result.changed["r2"].arrays == {}
     assert result.changed["r2"].attributes == {"variables.motion": "changed"}
-    assert "~ r1: arrays frame_index, labels/liquid; attributes provenance.groundtruth.threshold" in result.lines()
+    changed = "~ r1: arrays cache/frame_index, labels/liquid; attributes provenance.groundtruth.threshold"
+    assert changed in result.lines()
     manifest = read_manifest(v2)
     assert manifest.parent is not None and manifest.parent.version == "1.0.0"
     assert {n: s.query for n, s in manifest.splits.items()} == release_splits(release)  # from the parent
@@ -71,7 +72,7 @@ def test_diff_names_added_relabelled_and_fixed_trials(tmp_path: Path, dataset: P
 def test_changed_trials_need_a_major_bump(tmp_path: Path, dataset: Path, release: Path) -> None:
     _relabel(dataset, "r1", threshold=0.5)
     for version in ("1.1.0", "1.0.1"):
-        expected = (r"trial r1 changed \(arrays frame_index, labels/liquid; "
+        expected = (r"trial r1 changed \(arrays cache/frame_index, labels/liquid; "
                     r"attributes provenance\.groundtruth\.threshold\).*2\.0\.0")
         with pytest.raises(VersionBumpError, match=expected):
             build_release(dataset, tmp_path / version, version, parent=release, progress=False)

@@ -217,7 +217,7 @@ def test_convert_keeps_the_residuals_and_validate_checks_the_index(tmp_path: Pat
     values = index[...]
     values[2, frames.COLUMN["liquid_px"]] += 1
     index[...] = values  # bytes other than those committed: the commit record catches it
-    assert any("trials/r1/frame_index" in p for p in validate_dataset(str(src)).problems)
+    assert any("trials/r1/cache/frame_index" in p for p in validate_dataset(str(src)).problems)
 
 
 class _Stored:
@@ -241,7 +241,7 @@ def test_index_problems_name_what_differs(trials: list[tuple[Any, dict[str, Any]
     stored = {**arrays, layout.FRAME_INDEX: _Stored(bad, columns)}
     assert frames.index_problems(meta, stored) == []  # only --deep recomputes the labels' columns
     assert frames.index_problems(meta, stored, deep=True) == [
-        "trial 'r1': frame_index: column(s) liquid_px, onset differ from the trial's labels and stamps; "
+        "trial 'r1': cache/frame_index: column(s) liquid_px, onset differ from the trial's labels and stamps; "
         "re-write the trial"]
     shifted = good.copy()
     shifted[:, frames.COLUMN["time_ns"]] += 1

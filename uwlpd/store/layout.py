@@ -130,8 +130,9 @@ would be 3-8x smaller still but 3-15x slower on every random frame read."""
 SMALL = Codec("zstd", 3, "shuffle")
 """Small arrays that are not per frame (stamps, points)."""
 
-FRAME_INDEX = "frame_index"
-"""The trial's frame index (format 1.4), computed by the writer from the arrays it commits."""
+FRAME_INDEX = "cache/frame_index"
+"""The trial's frame index (format 1.4), computed by the writer from the arrays it commits. Under
+``cache/``, where readers of every 1.x accept any array, so readers before 1.4 open such trials."""
 FRAME_INDEX_COLUMNS = ("time_ns", "liquid_px", "valid_px", "onset", "depth_residual_ns", "thermal_residual_ns",
                        "dropped_before", "dropped_after")
 """Columns of :data:`FRAME_INDEX`, in order (their meaning: :mod:`uwlpd.store.frames`)."""
@@ -176,8 +177,8 @@ REQUIRED_ARRAYS: dict[str, tuple[str, ...]] = {
 """Arrays a trial of each domain must have."""
 
 OPTIONAL_ARRAYS: dict[str, tuple[str, ...]] = {
-    "robot": (FRAME_INDEX,),
-    "sim": ("depth", FRAME_INDEX),
+    "robot": (),
+    "sim": ("depth",),
 }
 
 CALIBRATION_ARRAYS: dict[str, ArraySpec] = {
