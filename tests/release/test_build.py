@@ -20,9 +20,9 @@ from .conftest import SPLITS, robot, write_dataset
 
 def test_release_layout_and_manifest(release: Path, dataset: Path) -> None:
     names = sorted(p.name for p in release.iterdir())
-    assert names == ["README.md", "croissant.json", "dataset.zarr", "manifest.json", "trials.csv"]
+    assert names == ["README.md", "croissant.json", "dataset.zarr", "frames.parquet", "manifest.json", "trials.csv"]
     manifest = read_manifest(release)
-    assert (manifest.version, manifest.format_version, manifest.store) == ("1.0.0", "1.3", "dataset.zarr")
+    assert (manifest.version, manifest.format_version, manifest.store) == ("1.0.0", "1.4", "dataset.zarr")
     assert manifest.uwlpd_version == uwlpd.__version__ and manifest.parent is None
     assert sorted(manifest.trials) == ["r0", "r1", "r2", "s0"]
     on_disk = {p.relative_to(release).as_posix() for p in release.rglob("*") if p.is_file()}
@@ -103,3 +103,11 @@ def test_the_card_says_which_robot_trials_are_synthetic(tmp_path: Path) -> None:
     assert "heated water" not in cards["synthetic"]
     assert "1 of the 2 robot trials are real and 1 synthetic" in cards["mixed"]
     assert "Simulated sequences" not in cards["real"]  # no sim trials in these releases
+
+
+def test_release_frame_table(release: Path) -> None:
+    pq = pytest.importorskip("pyarrow.parquet")
+    with uwlpd.open_dataset(release / "dataset.zarr") as ds:
+        expected = ds.frames.all().to_rows()
+    assert expected and pq.read_table(release / "frames.parquet").to_pylist() == expected
+    assert "frames.parquet" in read_manifest(release).files
