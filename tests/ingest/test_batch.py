@@ -52,6 +52,13 @@ def test_ingest_writes_labelled_trials(recordings: list[Path], calibration: Path
         assert {d.path for d in meta.provenance.inputs} >= {f"{trial_id(recordings[0])}.mcap", "trial.yaml"}
         assert trial.labels.liquid[:].any() and trial.color.shape[1:] == (120, 160, 3)
         assert trial.thermal.shape[1:] == (128, 160)
+        # The frame index carries the sync step's per-frame residuals: none missing, worst = quality's.
+        first = ds.frames.query(f'trial_id == "{trial_id(recordings[0])}"')
+        for name, worst in (("depth_residual_ns", meta.quality.max_residual_depth_ns),
+                            ("thermal_residual_ns", meta.quality.max_residual_thermal_ns)):
+            column = ds.frames.column(name)
+            assert column.null is None or not column.null.any()
+            assert int(column.values[first.rows].max()) == worst and int(column.values.min()) >= 0
     assert validate_dataset(str(out)).ok
 
 

@@ -157,7 +157,8 @@ def _convert(path: str, calibration: CalibrationMeta, params: GroundTruthParams,
     meta = meta.model_copy(update={"calibration_id": calibration.calibration_id, "provenance": provenance,
                                    "quality": quality})
     arrays = {"time_ns": sync.time_ns, "color": color, "depth": depth, "thermal": counts,
-              "labels/liquid": gt.liquid, "labels/valid": np.broadcast_to(gt.valid, gt.liquid.shape)}
+              "labels/liquid": gt.liquid, "labels/valid": np.broadcast_to(gt.valid, gt.liquid.shape),
+              "sync/depth_residual_ns": sync.depth_residual_ns, "sync/thermal_residual_ns": sync.thermal_residual_ns}
     return ConvertedTrial(meta, arrays, timings)
 
 
