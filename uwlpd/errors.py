@@ -333,6 +333,15 @@ class ImageWriteError(UwlpdError, OSError):
     """A picture could not be written; the message names the file."""
 
 
+class SiteError(UwlpdError, ValueError):
+    """A dataset browser cannot be built (``uwlpd browse``): a query that matches no trial, bad
+    build parameters; the message names the dataset or the setting."""
+
+
+class SiteExistsError(SiteError, FileExistsError):
+    """The output of ``uwlpd browse`` exists and is not a site it built: it is never replaced."""
+
+
 # --- calibration and ground truth -------------------------------------------------------
 
 

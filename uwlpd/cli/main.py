@@ -21,6 +21,7 @@ COMMAND_MODULES = [
     "uwlpd.cli.sim",
     "uwlpd.cli.train",
     "uwlpd.cli.evaluate",
+    "uwlpd.cli.browse",
 ]
 
 

@@ -152,3 +152,68 @@ def _grid(tiles: list[np.ndarray], columns: int = 3) -> np.ndarray:
         y, x = 8 + r * (h + 8), 8 + c * (w + 8)
         sheet[y:y + tile.shape[0], x:x + tile.shape[1]] = tile
     return sheet
+
+
+def stored_views_sheet(calibration: Calibration, residual_scale: float = 10.0) -> np.ndarray | None:
+    """(H, W, 3) uint8 RGB: the corners of every view a stored calibration kept, one tile each.
+
+    A dataset keeps a calibration's corners, not its board images, so each tile is the color
+    frame's area (dark): color corners as green dots, the thermal corners mapped by the
+    calibration as red crosses (at the view's depth fitted from its corners, when the calibration
+    has a parallax), and each residual drawn ``residual_scale`` times longer in amber
+    so that sub-pixel errors show. The caption gives the view's residual. ``None``: no corners kept.
+    """
+    meta = calibration.meta
+    views = [v for v in meta.frames_used if _has_points(calibration, v)]
+    if not views:
+        return None
+    width, height = meta.color_size
+    scale = TILE_PX / max(width, height)
+    size = (round(width * scale), round(height * scale))
+    residuals = meta.models[meta.mapping].frame_rmse_thermal_px if meta.mapping in meta.models else {}
+    tiles = []
+    for view in views:
+        pt, pc = calibration.view_points(view)
+        mapped, depth_m = mapped_corners(calibration, pt, pc)
+        body = np.full((size[1], size[0], 3), 40, np.uint8)
+        for (xc, yc), (xm, ym) in zip(pc * scale, mapped * scale, strict=True):
+            tip = (xc + residual_scale * (xm - xc), yc + residual_scale * (ym - yc))
+            cv2.line(body, (round(xc), round(yc)), (round(tip[0]), round(tip[1])), _AMBER, 1, cv2.LINE_AA)
+            cv2.circle(body, (round(xc), round(yc)), 2, _GREEN, -1, cv2.LINE_AA)
+            cv2.drawMarker(body, (round(xm), round(ym)), (255, 60, 60), cv2.MARKER_CROSS, 6, 1)
+        caption = np.full((30, size[0], 3), 32, np.uint8)
+        rmse = residuals.get(view, meta.frame_rmse_px.get(view))
+        text = f"{view}: {rmse:.2f} {'thermal ' if view in residuals else ''}px" if rmse is not None else view
+        text += f" at {depth_m:.2f} m" if depth_m is not None else ""
+        cv2.putText(caption, text, (6, 21), cv2.FONT_HERSHEY_SIMPLEX, 0.5, _WHITE, 1, cv2.LINE_AA)
+        tiles.append(np.concatenate([caption, body], axis=0))
+    return _grid(tiles, columns=4)
+
+
+def _has_points(calibration: Calibration, view: str) -> bool:
+    try:
+        calibration.view_points(view)
+    except KeyError:
+        return False
+    return True
+
+
+def mapped_corners(calibration: Calibration, points_thermal: np.ndarray,
+                   points_color: np.ndarray) -> tuple[np.ndarray, float | None]:
+    """One view's thermal corners mapped to color, and the depth (m) they were mapped at.
+
+    With a parallax the map depends on depth, which a dataset does not keep per view: the
+    view's inverse depth is fitted by least squares from its corners (the shift along the
+    parallax vector that best explains the residuals), as one board pose is at one depth.
+    Without a parallax the depth is ``None``.
+    """
+    mapping = calibration.map
+    mapped = mapping.to_color(points_thermal)
+    if mapping.parallax is None or mapping.reference_depth_m is None:
+        return mapped, None
+    s = np.asarray(mapping.parallax, np.float64)
+    shift = float(((np.asarray(points_color, np.float64) - mapped) @ s).mean() / max(float(s @ s), 1e-12))
+    inverse_depth = shift + 1.0 / mapping.reference_depth_m
+    if inverse_depth <= 0:
+        return mapped, None
+    return mapping.to_color(points_thermal, np.full(len(points_thermal), inverse_depth)), 1.0 / inverse_depth

@@ -48,17 +48,32 @@ def trial_panel(dataset: Dataset, trial: Trial, frame: int) -> np.ndarray:
 
 
 def _thermal_panel(trial: Trial, index: int, color: np.ndarray, thermal_map: ThermalMap) -> np.ndarray:
-    relative = not trial.thermal_radiometry.has_temperature  # counts only: shown as counts
-    thermal = np.asarray(trial.thermal[index], np.float32) if relative else np.asarray(trial.thermal_c(index))
-    if thermal_map.parallax is not None and "depth" in trial.arrays:  # each pixel at its own depth
-        whole = (0, 0, color.shape[1], color.shape[0])
-        temps = BoxRegistration(thermal, trial.depth[index], thermal_map, whole).values
-    else:
-        temps = register(thermal, thermal_map, (color.shape[1], color.shape[0]))
-    valid = trial.labels["valid"][index] if "valid" in trial.labels else np.ones(temps.shape, bool)
-    lo, hi = np.percentile(temps[valid.astype(bool)], [1, 99.9]) if valid.any() else (0.0, 1.0)
+    temps, valid, relative = registered_thermal(trial, index, thermal_map)
+    lo, hi = np.percentile(temps[valid], [1, 99.9]) if valid.any() else (0.0, 1.0)
     return label(colorize(temps, valid, float(lo), float(hi), cv2.COLORMAP_INFERNO),
                  f"thermal {lo:.0f}-{hi:.0f} {'counts' if relative else 'C'}")
+
+
+def registered_thermal(trial: Trial, index: int, thermal_map: ThermalMap) -> tuple[np.ndarray, np.ndarray, bool]:
+    """Frame ``index``'s thermal image registered to the color pixels.
+
+    With a parallax in the calibration (and depth in the trial) each pixel is registered at its
+    own depth, else by the calibration's affine or homography.
+
+    Returns:
+        ``(values, valid, relative)``: (H, W) float32 deg C (raw counts when ``relative``: the
+        trial's radiometry has no temperature scale), (H, W) bool pixels the thermal camera sees
+        (``labels/valid``, all pixels when the trial has none).
+    """
+    height, width = trial.color.shape[1:3]
+    relative = not trial.thermal_radiometry.has_temperature
+    thermal = np.asarray(trial.thermal[index], np.float32) if relative else np.asarray(trial.thermal_c(index))
+    if thermal_map.parallax is not None and "depth" in trial.arrays:
+        temps = BoxRegistration(thermal, trial.depth[index], thermal_map, (0, 0, width, height)).values
+    else:
+        temps = register(thermal, thermal_map, (width, height))
+    valid = trial.labels["valid"][index].astype(bool) if "valid" in trial.labels else np.ones(temps.shape, bool)
+    return np.asarray(temps, np.float32), valid, relative
 
 
 def write_trial_frame(dataset: Dataset, trial: Trial, frame: int, path: str | os.PathLike[str] | None = None) -> str:
