@@ -44,7 +44,7 @@ def calibration_meta() -> tuple[CalibrationMeta, np.ndarray, np.ndarray]:
     rng = np.random.default_rng(5)
     affine = np.array([[1.0, 0.0, 0.0], [0.0, 15 / 16, 0.0]])
     grid = np.stack(np.meshgrid(np.arange(9) * 8.0, np.arange(6) * 8.0), -1).reshape(-1, 2)
-    thermal = np.concatenate([grid + (20, 20), grid + (40, 30)]).astype(np.float32)
+    thermal = np.concatenate([grid + np.array([20.0, 20.0]), grid + np.array([40.0, 30.0])]).astype(np.float32)
     color = (thermal @ affine[:, :2].T + affine[:, 2] + rng.normal(0, 0.2, thermal.shape)).astype(np.float32)
     meta = CalibrationMeta(
         calibration_id=CALIBRATION_ID, affine=affine.tolist(), rmse_px=0.2, frame_rmse_px={"v0": 0.18, "v1": 0.22},
