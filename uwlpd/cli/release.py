@@ -4,17 +4,20 @@ from __future__ import annotations
 
 import json
 from dataclasses import asdict
+from pathlib import Path
 from typing import Any
 
 import click
 
+from uwlpd.cli.browse import SiteProgress
 from uwlpd.cli.common import UserError, handle_errors
-from uwlpd.release.build import build_release
+from uwlpd.release.build import SiteBuilder, build_release
 from uwlpd.release.diff import diff_releases
 from uwlpd.release.publish import publish_release
 from uwlpd.release.signing import generate_keypair, sign_release
 from uwlpd.release.splits import splits_from_args
 from uwlpd.release.verify import verify_release
+from uwlpd.viz.site import build_site
 
 
 @click.group("release")
@@ -29,13 +32,16 @@ def release() -> None:
 @click.option("--parent", default=None, help="Previous release (directory or URL); semver rules are checked.")
 @click.option("--split", "splits", multiple=True, metavar="NAME=EXPR",
               help="A named query, e.g. test='collection == \"test\"' (repeatable; default: the parent's).")
-@click.option("--workers", type=click.IntRange(min=1), default=None, help="Threads for hashing.")
+@click.option("--workers", type=click.IntRange(min=1), default=None, help="Threads for hashing (and site processes).")
+@click.option("--site", "with_site", is_flag=True,
+              help="Put the dataset browser (uwlpd browse) in the release as site/, linked from the card.")
 @handle_errors
 def build(dataset: str, version: str, output: str, parent: str | None, splits: tuple[str, ...],
-          workers: int | None) -> None:
+          workers: int | None, with_site: bool) -> None:
     """Build release VERSION of DATASET in a new directory OUTPUT."""
     chosen = splits_from_args(splits) if splits else None
-    manifest = build_release(dataset, output, version, parent=parent, splits=chosen, workers=workers)
+    site = _site_builder(workers or 1) if with_site else None
+    manifest = build_release(dataset, output, version, parent=parent, splits=chosen, workers=workers, site=site)
     size = sum(f.size for f in manifest.files.values())
     click.echo(f"built {manifest.name} {manifest.version}: {len(manifest.trials)} trials, "
                f"{len(manifest.files)} files, {size / 1e6:.1f} MB -> {output}")
@@ -113,6 +119,17 @@ def publish(release_dir: str, url: str, workers: int | None, options: tuple[str,
     report = publish_release(release_dir, url, workers=workers, storage_options=_options(options))
     click.echo(f"published release {report.version} to {url}: {report.checked} files verified; "
                f"open it with uwlpd.open_dataset({url.rstrip('/')}/dataset.zarr)")
+
+
+def _site_builder(workers: int) -> SiteBuilder:
+    def build(store: Path, folder: Path) -> None:
+        progress = SiteProgress("site")
+        try:
+            build_site(store, folder, workers=workers, progress=progress)
+        finally:
+            progress.close()
+
+    return build
 
 
 def _options(items: tuple[str, ...]) -> dict[str, Any]:

@@ -11,6 +11,7 @@ Layout of a release (``docs/releases.md``)::
       trials.csv                   the catalog, one row per trial
       README.md                    dataset card
       croissant.json               Croissant 1.0 JSON-LD with RAI fields
+      site/                        with ``site=``: the dataset browser (``uwlpd browse``), linked from the card
       manifest.json                sha256 + size of every other file, digests, versions, splits
 """
 
@@ -19,7 +20,7 @@ from __future__ import annotations
 import datetime as dt
 import os
 import shutil
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -36,6 +37,7 @@ from uwlpd.release.manifest import (
     CARD_NAME,
     CROISSANT_NAME,
     MANIFEST_NAME,
+    SITE_NAME,
     STORE_NAMES,
     TRIALS_TABLE_NAME,
     ParentRelease,
@@ -56,12 +58,17 @@ from uwlpd.store.dataset import open_dataset
 from uwlpd.store.validate import validate_dataset
 from uwlpd.store.writer import DatasetWriter
 
+SiteBuilder = Callable[[Path, Path], None]
+"""Writes a dataset browser: called with the release's store and the new folder to build it in.
+The release room draws no pictures, so the caller (``uwlpd release build --site``) passes
+:func:`uwlpd.viz.site.build_site` in."""
+
 
 @storage_errors
 def build_release(
     dataset: str | os.PathLike[str], output: str | os.PathLike[str], version: str, *,
     parent: str | os.PathLike[str] | None = None, splits: Mapping[str, str] | None = None,
-    workers: int | None = None, progress: bool = True,
+    workers: int | None = None, progress: bool = True, site: SiteBuilder | None = None,
 ) -> ReleaseManifest:
     """Build release ``version`` of ``dataset`` in the new directory ``output``.
 
@@ -73,6 +80,8 @@ def build_release(
         splits: name -> query; default: the parent's splits.
         workers: threads for digests and hashing (default: one per core).
         progress: show progress bars.
+        site: builds the dataset browser into ``site/`` from the release's store (after its
+            version is set), before the card, which links to it; its files are in the manifest.
 
     Returns:
         The manifest written.
@@ -85,7 +94,7 @@ def build_release(
     out = Path(output).absolute()
     _refuse_existing(out)
     job = _Job(source=_local_store(dataset), version=version, parent=_parent(parent), splits={},
-               workers=workers or default_workers(), progress=progress)
+               workers=workers or default_workers(), progress=progress, site=site)
     job.splits = dict(splits) if splits is not None else {
         n: s.query for n, s in (job.parent.manifest.splits.items() if job.parent else ())
     }
@@ -123,6 +132,7 @@ class _Job:
     splits: dict[str, str]
     workers: int
     progress: bool
+    site: SiteBuilder | None = None
 
 
 def _local_store(dataset: str | os.PathLike[str]) -> Path:
@@ -170,6 +180,9 @@ def _build_in(tmp: Path, job: _Job) -> ReleaseManifest:
             check_version_bump(job.parent.manifest, job.version, manifest, diff)
             changes = diff.lines()
         summary = summarize(ds, manifest.splits, store, changes)
+    if job.site is not None:
+        job.site(tmp / store, tmp / SITE_NAME)
+        summary.site = f"{SITE_NAME}/index.html"
     _write_documents(tmp, summary)
     tree = FileTree.at(tmp)
     sizes = tree.sizes()

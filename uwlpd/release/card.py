@@ -16,6 +16,7 @@ def render_card(summary: ReleaseSummary) -> str:
         f"# {info.name} {info.version}\n\n{info.description or 'A UW Liquid Pouring Dataset release.'}",
         _facts(summary),
         _contents(summary),
+        *([_browse(summary.site)] if summary.site else []),
         _splits(summary),
         _loading(summary),
         "## Data collection\n\n" + DATA_COLLECTION,
@@ -48,6 +49,8 @@ def _facts(summary: ReleaseSummary) -> str:
         ("License", info.license), ("Homepage", info.homepage or "-"),
         ("Authors", ", ".join(info.authors) or "-"), ("Created", info.created or "-"),
     ]
+    if summary.site:
+        rows.insert(3, ("Browse", f"[{summary.site}]({summary.site})"))
     return "| | |\n|---|---|\n" + "\n".join(f"| {k} | {v} |" for k, v in rows)
 
 
@@ -64,6 +67,16 @@ def _contents(summary: ReleaseSummary) -> str:
         for name, values in variables.items():
             lines.append(f"| {name} | {', '.join(f'{v}: {c}' for v, c in values.items())} |")
     return "\n".join(lines)
+
+
+def _browse(site: str) -> str:
+    return "\n".join([
+        "## Browse the trials", "",
+        f"Open [{site}]({site}) in a web browser, from a download or where the release is hosted: a trial "
+        "table to sort and filter, and for every trial a player of its color frames with the liquid mask, "
+        "depth and registered thermal, its liquid area over time and its sync quality. The pages are static "
+        "and need no server or network.",
+    ])
 
 
 def _splits(summary: ReleaseSummary) -> str:

@@ -26,6 +26,8 @@ SIGNATURE_NAME = "manifest.json.sig"
 CARD_NAME = "README.md"
 CROISSANT_NAME = "croissant.json"
 TRIALS_TABLE_NAME = "trials.csv"
+SITE_NAME = "site"
+"""The dataset browser's folder in a release (``release build --site``); its entry page is ``site/index.html``."""
 STORE_NAMES = {"zarr": "dataset.zarr", "hdf5": "dataset.h5"}
 """Path of the dataset store inside a release, by store format."""
 

@@ -60,6 +60,7 @@ class ReleaseSummary:
         store: path of the store inside the release.
         store_format: ``"zarr"`` or ``"hdf5"``.
         changes: lines describing the changes from the parent release.
+        site: the dataset browser's entry page inside the release (``site/index.html``), if it has one.
     """
 
     info: DatasetInfo
@@ -72,6 +73,7 @@ class ReleaseSummary:
     store: str
     store_format: str
     changes: list[str] = field(default_factory=list)
+    site: str | None = None
 
 
 def summarize(ds: Dataset, splits: dict[str, Split], store: str, changes: list[str]) -> ReleaseSummary:
