@@ -3,6 +3,7 @@ PY ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+BROWSER_STAMP := $(VENV)/.browser
 
 .PHONY: setup demo test lint typecheck schemas bench clean
 
@@ -16,10 +17,15 @@ $(STAMP): pyproject.toml tools/setup_system.sh
 
 setup: $(STAMP)
 
+# chromium (apt) for the browser tests; Playwright itself comes with the dev extra
+$(BROWSER_STAMP): $(STAMP) tools/setup_system.sh
+	bash tools/setup_system.sh --browser
+	touch $(BROWSER_STAMP)
+
 demo: $(STAMP)
 	$(BIN)/uwlpd demo
 
-test: $(STAMP)
+test: $(STAMP) $(BROWSER_STAMP)
 	$(BIN)/python -m pytest -q
 
 lint: $(STAMP)

@@ -67,9 +67,10 @@ def test_walk_finds_every_kind_of_import() -> None:
     assert "uwlpd.viz.trial" in found["uwlpd.cli.ingest"]
     assert "uwlpd.viz.pr" in found["uwlpd.training.runner"]
     assert "uwlpd.ingest.batch" in found and "uwlpd.viz.calibration" in found["uwlpd.demo"]
+    assert "uwlpd.viz.site" in found["uwlpd.cli.release"]
 
 
-@pytest.mark.parametrize("contract_id", ["lower-rooms", "public-api", "viz-below-cli"])
+@pytest.mark.parametrize("contract_id", ["lower-rooms", "public-api", "viz-below-cli", "site-on-top"])
 def test_no_direct_import_breaks_a_contract(contract_id: str) -> None:
     contract = contracts()[contract_id]
     as_packages = contract.get("as_packages", True)

@@ -151,9 +151,10 @@ def _mad(a: np.ndarray, b: np.ndarray) -> float:
 def test_player_shows_frame_k(visit: Visit, site: Path, dataset: Path, k: int) -> None:
     tid = "r-cup-30"
     page = visit.open(site / "trials" / f"{tid}.html")
+    page.select_option("#zoom", "1")  # one picture pixel per screen pixel
     page.fill("#scrub", str(k))
     player = page.locator("#player")
-    assert player.get_attribute("data-frame") == str(k)
+    assert player.get_attribute("data-frame") == str(k) and player.get_attribute("data-zoom") == "1"
     strip = f"{tid}/strip-{k // PARAMS.frames_per_strip:03d}.webp"
     assert player.get_attribute("data-strip") == strip
     assert page.locator("img.strip.current").get_attribute("src") == strip

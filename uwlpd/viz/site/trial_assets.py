@@ -22,6 +22,8 @@ from uwlpd.viz.site.params import SiteParams
 
 PAGE_DATA = "page.json"
 """Name of a trial's page data in its asset folder."""
+GAP_FACTOR = 1.5
+"""A color-frame interval longer than this times the median is a gap (a dropped frame)."""
 
 
 def strip_name(index: int, params: SiteParams) -> str:
@@ -80,6 +82,9 @@ def _page_data(trial: Trial, views: TrialViews, strips: list[dict[str, Any]], ar
     quality = meta.quality
     onset = meta.onset_frame if meta.onset_frame is not None else (quality.onset_frame if quality else None)
     height, width = trial.color.shape[1:3]
+    intervals_ns = np.diff(time_ns)
+    median_ns = float(np.median(intervals_ns)) if len(intervals_ns) else 0.0
+    long_gaps = [int(i) + 1 for i in np.flatnonzero(intervals_ns > GAP_FACTOR * median_ns)] if median_ns else []
     return {
         "id": trial.id, "domain": meta.domain, "frames": len(trial), "description": meta.description,
         "size": [width, height], "tile": list(views.size), "frames_per_strip": views.params.frames_per_strip,
@@ -87,6 +92,7 @@ def _page_data(trial: Trial, views: TrialViews, strips: list[dict[str, Any]], ar
         "views": [{"name": v.name, "legend": v.legend} for v in views.views],
         "time_s": [round(float(t), 4) for t in (time_ns - time_ns[0]) / 1e9] if len(time_ns) else [],
         "area_px": area_px, "onset_frame": onset, "thumb_frame": thumb_frame,
+        "gap_frames": long_gaps, "median_interval_ms": round(median_ns / 1e6, 3),
         "onset_source": "metadata" if meta.onset_frame is not None else ("detected" if onset is not None else None),
         "variables": meta.variables.model_dump(mode="json"),
         "quality": quality.model_dump(mode="json") if quality else None,

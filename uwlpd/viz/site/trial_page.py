@@ -16,11 +16,12 @@ def trial_html(data: Mapping[str, Any], prev_id: str | None, next_id: str | None
         _header(data, prev_id, next_id),
         _player(data),
         "<div class=\"plots\">" + section("Liquid area", _area_intro(data) + "<svg id=\"area-plot\" class=\"plot\">"
-                                          "</svg>", "plot-area") +
+                                          "</svg>" + _area_facts(data), "plot-area") +
         section("Sync quality", _sync_intro(data) + "<svg id=\"sync-plot\" class=\"plot\"></svg>"
                 + _quality(data), "plot-sync") + "</div>",
-        "<div class=\"meta\">" + section("Variables", facts(mapping_rows(data["variables"]))) +
-        section("Ground truth", _groundtruth(data)) + section("Provenance", _provenance(data)) + "</div>",
+        "<div class=\"meta\"><div>" + section("Variables", facts(mapping_rows(data["variables"]))) +
+        section("Provenance", _provenance(data)) + "</div><div>" + section("Ground truth", _groundtruth(data)) +
+        "</div></div>",
     ])
     return page(f"{tid} – trial", body, kind="trial", root="../", data=dict(data))
 
@@ -66,7 +67,8 @@ def _player(data: Mapping[str, Any]) -> str:
         f"<span id=\"frame-label\" class=\"frame-label\">frame 0 / {last}</span>"
         "<select id=\"speed\" aria-label=\"speed\"><option value=\"0.25\">¼×</option><option value=\"0.5\">½×</option>"
         "<option value=\"1\" selected>1×</option><option value=\"2\">2×</option></select>"
-        "<select id=\"zoom\" aria-label=\"zoom\"><option value=\"1\" selected>100 %</option>"
+        "<select id=\"zoom\" aria-label=\"zoom\"><option value=\"fit\" selected>fit</option>"
+        "<option value=\"1\">100 %</option>"
         "<option value=\"1.5\">150 %</option><option value=\"2\">200 %</option></select></div></section>"
     )
 
@@ -85,24 +87,40 @@ def _area_intro(data: Mapping[str, Any]) -> str:
             "Click the plot to go to a frame.</p>")
 
 
+def _area_facts(data: Mapping[str, Any]) -> str:
+    area = data["area_px"]
+    with_liquid = [i for i, a in enumerate(area) if a > 0]
+    rows = [
+        ("frames with liquid", f"{len(with_liquid)} of {len(area)}"),
+        ("first / last liquid frame", f"{with_liquid[0]} / {with_liquid[-1]}" if with_liquid else None),
+        ("peak at frame", int(max(range(len(area)), key=lambda i: area[i])) if with_liquid else None),
+    ]
+    return facts(rows, "facts compact")
+
+
 def _sync_intro(data: Mapping[str, Any]) -> str:
-    return ("<p class=\"note\">Time between consecutive color frames; a step up is a dropped frame "
-            "(longer than 1.5× the median interval, marked red).</p>")
+    return (f"<p class=\"note\">Time between consecutive color frames (median {data['median_interval_ms']:.1f} ms, "
+            "dotted); an interval longer than 1.5× the median is a gap where a frame was dropped (red).</p>")
 
 
 def _quality(data: Mapping[str, Any]) -> str:
     quality = data.get("quality")
     if not quality:
-        return "<p>No sync figures were recorded for this trial.</p>"
+        gaps = data.get("gap_frames") or []
+        return f"<p>Gaps in the color stamps: {len(gaps)}. No other sync figures were recorded for this trial.</p>"
+    gaps = data.get("gap_frames") or []
+    shown = ", ".join(map(str, gaps[:8])) + (", …" if len(gaps) > 8 else "")
     rows = [
-        ("frames on the color clock", quality.get("frames")), ("dropped color frames", quality.get("dropped_color")),
+        ("gaps in the stamps", f"{len(gaps)} (before frame {shown})" if gaps else "0"),
+        ("frames on the color clock", quality.get("frames")),
+        ("missing color frames (recorded)", quality.get("dropped_color")),
         ("frames without depth", quality.get("unmatched_depth")),
         ("frames without thermal", quality.get("unmatched_thermal")),
         ("worst depth offset", _ms(quality.get("max_residual_depth_ns"))),
         ("worst thermal offset", _ms(quality.get("max_residual_thermal_ns"))),
         ("pixels the thermal camera sees", _percent(quality.get("valid_fraction"))),
     ]
-    return facts(rows, "facts compact")
+    return facts(rows, "facts compact two-col")
 
 
 def _groundtruth(data: Mapping[str, Any]) -> str:

@@ -184,7 +184,7 @@
     var times = data.time_s, area = data.area_px;
     var dt = [];
     for (var i = 1; i < times.length; i++) dt.push((times[i] - times[i - 1]) * 1000);
-    var period = median(dt) || 33.3;
+    var period = data.median_interval_ms || median(dt) || 33.3;
     var plots = [];
     var frame = 0, timer = null;
 
@@ -228,8 +228,13 @@
     }
     scrub.addEventListener("input", function () { stop(); setFrame(Number(scrub.value)); });
     document.getElementById("play").addEventListener("click", function () { timer === null ? play() : stop(); });
-    document.getElementById("zoom").addEventListener("change", function (e) {
-      setZoom(parseFloat(e.target.value) || 1);
+    function fitZoom() {
+      var room = player.clientWidth - 32;
+      return Math.max(1, Math.min(2, Math.floor(room / rowWidth * 4) / 4));
+    }
+    var zoomSelect = document.getElementById("zoom");
+    zoomSelect.addEventListener("change", function () {
+      setZoom(zoomSelect.value === "fit" ? fitZoom() : (parseFloat(zoomSelect.value) || 1));
     });
     document.getElementById("speed").addEventListener("change", function () { if (timer !== null) play(); });
     document.getElementById("step-back").addEventListener("click", function () { stop(); setFrame(frame - 1); });
@@ -249,8 +254,7 @@
     }));
     var syncSvg = document.getElementById("sync-plot");
     if (dt.length) {
-      var drops = [];
-      dt.forEach(function (v, j) { if (v > 1.5 * period) drops.push(j); });
+      var drops = (data.gap_frames || []).map(function (f) { return f - 1; });
       var sync = plot(syncSvg, dt, { nominal: period, marks: drops, floor: period * 2, lo: 0,
                                      fmt: function (v) { return v.toFixed(0) + " ms"; } });
       syncSvg.setAttribute("data-dropped", String(drops.length));
@@ -261,7 +265,8 @@
     areaSvg.addEventListener("click", function (e) { stop(); setFrame(plots[0].frameAt(e.clientX)); });
 
     var m = /frame=(\d+)/.exec(location.hash);
-    setFrame(m ? Number(m[1]) : 0);
+    frame = m ? Number(m[1]) : 0;
+    setZoom(zoomSelect.value === "fit" ? fitZoom() : 1);
     document.body.setAttribute("data-ready", "1");
   }
 
