@@ -117,7 +117,7 @@ def main() -> None:
             trial = ds.trials[ids[0]]
             arrays = {a: np.asarray(trial.arrays[a][...]) for a in ARRAYS if a in trial.arrays}
             meta, attrs = trial.meta, {"thermal": trial.thermal.attrs}
-        arrays["labels/liquid"][:, :10] = 0
+        arrays["labels/liquid"][:] = 0  # other labels: the trial must be drawn again
         with uwlpd.DatasetWriter.open(multi) as writer:
             writer.add_trial(meta, arrays, array_attrs=attrs, overwrite=True)
         t_one, one = timed(build_site, multi, root / "site-w2", workers=2, params=params)

@@ -175,12 +175,14 @@ def test_player_shows_frame_k(visit: Visit, site: Path, dataset: Path, k: int) -
         assert _mad(shown[:, :w], stored_tile) < 1.0
         # and the stored picture is frame k reduced: no further from it than lossy coding put it
         # (measured here by our own decode) plus that rounding, and of all the trial's frames,
-        # frame k is the nearest by a clear margin (the white bar moves 3 px a frame, the disk grows).
+        # frame k is the nearest (the white bar moves 3 px a frame, the disk grows), by more than the
+        # 1 level that decoding may add (the noise of the generated frames makes lossy coding cost
+        # ~7 levels on average, and both sides of the comparison carry it alike).
         coding = _mad(stored_tile, expected(k))
         distances = [_mad(shown[:, :w], expected(i)) for i in range(len(trial))]
         assert distances[k] <= coding + 1.0
         assert int(np.argmin(distances)) == k
-        assert min(d for i, d in enumerate(distances) if i != k) > 1.5 * distances[k]
+        assert min(d for i, d in enumerate(distances) if i != k) > distances[k] + 1.0
 
 
 def test_liquid_area_plot_matches_the_labels(visit: Visit, site: Path, dataset: Path) -> None:

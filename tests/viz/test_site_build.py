@@ -174,3 +174,36 @@ def test_cli_browse(dataset: Path, tmp_path: Path) -> None:
     result = runner.invoke(cli, ["browse", str(dataset), "-o", str(dataset)])
     assert result.exit_code == 1 and "is not a dataset browser" in result.stderr
     assert os.path.isdir(dataset / "trials")
+
+
+def test_hdf5_dataset(tmp_path: Path) -> None:
+    h5 = make_site_dataset(tmp_path / "ds.h5")
+    zarr = make_site_dataset(tmp_path / "ds.zarr")
+    from_h5 = build_site(h5, tmp_path / "site-h5", params=PARAMS)
+    from_zarr = build_site(zarr, tmp_path / "site-zarr", params=PARAMS)
+    assert from_h5.trials == from_zarr.trials == ALL
+    for tid in ALL:  # the same pictures from the same arrays, whatever the backend
+        for name in ("strip-000.webp", "thumb.webp"):
+            assert (tmp_path / "site-h5" / "trials" / tid / name).read_bytes() == \
+                (tmp_path / "site-zarr" / "trials" / tid / name).read_bytes()
+    assert build_site(h5, tmp_path / "site-h5", params=PARAMS).reused == ALL
+
+
+def test_reduced_thermal_matches_full_registration_reduced(dataset: Path) -> None:
+    """The player's thermal view, registered straight onto the reduced grid, against the full-size
+    registration of ``uwlpd show`` reduced afterwards: the same picture up to resampling, which
+    differs only along the warm disk's sharp edge (a 33 degree step)."""
+    from uwlpd.viz.site.frames import reduce_image, reduced_thermal
+    from uwlpd.viz.trial import registered_thermal
+
+    with uwlpd.open_dataset(dataset) as ds:
+        trial = ds.trials["r-cup-30"]
+        thermal_map = ds.calibrations[CALIBRATION_ID].map
+        for index in (12, 25, 39):
+            small, seen, relative = reduced_thermal(trial, index, thermal_map, (64, 48))
+            full, valid, _ = registered_thermal(trial, index, thermal_map)
+            expected = reduce_image(full, (64, 48))
+            assert not relative and np.array_equal(seen, reduce_image(valid.astype(np.float32), (64, 48)) > 0.5)
+            error = np.abs(small - expected)[seen]
+            assert np.median(error) < 0.05 and error.mean() < 0.3  # deg C, on values of 22-55 deg C
+            assert float(np.ptp(expected[seen])) > 30  # the disk is in view: the check is not vacuous

@@ -19,6 +19,7 @@ import os
 import shutil
 from collections.abc import Callable, Iterable
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -201,7 +202,11 @@ def _run(url: str, ids: list[str], folder: Path, workers: int, params: SiteParam
         }
         try:
             for done in as_completed(futures):
-                done.result()
+                try:
+                    done.result()
+                except BrokenProcessPool as exc:
+                    raise SiteError(f"a worker process died while drawing trial {futures[done]!r} of {url} "
+                                    "(out of memory?); run again, with fewer --workers") from exc
                 yield futures[done]
         except BaseException:
             for future in futures:

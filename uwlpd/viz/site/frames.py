@@ -19,7 +19,6 @@ from uwlpd.meta.geometry import ThermalMap
 from uwlpd.store.dataset import Trial
 from uwlpd.viz.images import colorize, overlay_mask
 from uwlpd.viz.site.params import WEBP_MAX_PX, SiteParams
-from uwlpd.viz.trial import registered_thermal
 
 OBJECT_RGB = np.array([[0, 0, 0], [230, 120, 40], [70, 160, 90], [0, 200, 255]], np.uint8)
 """Colours of ``labels/objects`` values 0 none, 1 source, 2 target, 3 liquid."""
@@ -121,7 +120,7 @@ class TrialViews:
         if self.thermal_map is not None:
             values = []
             for i in picks:
-                temps, valid, ranges.relative = registered_thermal(self.trial, i, self.thermal_map)
+                temps, valid, ranges.relative = reduced_thermal(self.trial, i, self.thermal_map, self.size)
                 values.append(temps[valid])
             flat = np.concatenate(values)
             if flat.size:
@@ -142,9 +141,7 @@ class TrialViews:
 
     def _thermal(self, index: int, _color: np.ndarray) -> np.ndarray:
         assert self.thermal_map is not None and self.ranges.thermal is not None
-        temps, valid, _relative = registered_thermal(self.trial, index, self.thermal_map)
-        small = reduce_image(temps, self.size)
-        seen = reduce_image(valid.astype(np.float32), self.size) > 0.5
+        small, seen, _relative = reduced_thermal(self.trial, index, self.thermal_map, self.size)
         lo, hi = self.ranges.thermal
         return colorize(small, seen, lo, hi, cv2.COLORMAP_INFERNO)
 
@@ -155,6 +152,44 @@ class TrialViews:
         objects = np.clip(self.trial.labels["objects"][index], 0, len(OBJECT_RGB) - 1)
         small = cv2.resize(objects, self.size, interpolation=cv2.INTER_NEAREST)
         return np.asarray(OBJECT_RGB[small], np.uint8)
+
+
+def reduced_thermal(trial: Trial, index: int, thermal_map: ThermalMap,
+                    size: tuple[int, int]) -> tuple[np.ndarray, np.ndarray, bool]:
+    """Frame ``index``'s thermal image registered straight onto the reduced color grid ``size``.
+
+    Each reduced pixel samples the thermal frame (bilinear, after a blur matching the reduction so
+    it does not alias) where the calibration maps its centre in the color image, at that point's
+    depth when the calibration has a parallax and the trial depth (else at the reference depth),
+    as :func:`uwlpd.viz.trial.registered_thermal` does at full size, at a fraction of the cost.
+
+    Returns:
+        ``(values, valid, relative)``: (h, w) float32 deg C (counts when ``relative``), (h, w)
+        bool pixels the thermal camera sees (most of the ``labels/valid`` pixels they cover).
+    """
+    height, width = trial.color.shape[1:3]
+    w, h = size
+    u = ((np.arange(w, dtype=np.float32) + 0.5) * (width / w) - 0.5)[None, :]
+    v = ((np.arange(h, dtype=np.float32) + 0.5) * (height / h) - 0.5)[:, None]
+    reference = thermal_map.reference_depth_m
+    inverse_depth = np.full((h, w), 1.0 / reference if reference else 1.0, np.float32)
+    if thermal_map.parallax is not None and reference and "depth" in trial.arrays:
+        rows = np.clip(np.rint(v[:, 0]).astype(np.intp), 0, height - 1)
+        cols = np.clip(np.rint(u[0]).astype(np.intp), 0, width - 1)
+        depth_m = trial.depth[index][np.ix_(rows, cols)].astype(np.float32) / np.float32(1000.0)
+        inverse_depth = np.where(depth_m > 0, 1.0 / np.maximum(depth_m, 1e-3), inverse_depth).astype(np.float32)
+    map_x, map_y = thermal_map.sample_points(u, v, inverse_depth)
+    relative = not trial.thermal_radiometry.has_temperature
+    frame = np.asarray(trial.thermal[index], np.float32) if relative else np.asarray(trial.thermal_c(index), np.float32)
+    sigma = 0.5 * width / w
+    if sigma > 0.5:
+        frame = cv2.GaussianBlur(frame, (0, 0), sigma)
+    values = cv2.remap(frame, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    if "valid" in trial.labels:
+        valid = reduce_image(trial.labels["valid"][index].astype(np.float32), size) > 0.5
+    else:
+        valid = np.ones((h, w), bool)
+    return np.asarray(values, np.float32), valid, relative
 
 
 def encode_image(rgb: np.ndarray, params: SiteParams, where: str) -> bytes:
