@@ -183,7 +183,7 @@ def reduced_thermal(trial: Trial, index: int, thermal_map: ThermalMap,
     frame = np.asarray(trial.thermal[index], np.float32) if relative else np.asarray(trial.thermal_c(index), np.float32)
     sigma = 0.5 * width / w
     if sigma > 0.5:
-        frame = cv2.GaussianBlur(frame, (0, 0), sigma)
+        frame = np.asarray(cv2.GaussianBlur(frame, (0, 0), sigma), np.float32)
     values = cv2.remap(frame, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     if "valid" in trial.labels:
         valid = reduce_image(trial.labels["valid"][index].astype(np.float32), size) > 0.5
