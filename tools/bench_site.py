@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import tempfile
 import time
@@ -77,9 +78,13 @@ def make_multi(source: Path, out: Path, trials: int, frames_each: int) -> list[s
 
 
 def timed(fn: object, *args: object, **kwargs: object) -> tuple[float, object]:
+    """Wall time of one call and its result; prints the machine's load average before and after."""
+    before = os.getloadavg()[0]
     start = time.perf_counter()
     result = fn(*args, **kwargs)  # type: ignore[operator]
-    return time.perf_counter() - start, result
+    took = time.perf_counter() - start
+    print(f"    ({took:.1f} s at load average {before:.1f} -> {os.getloadavg()[0]:.1f})")
+    return took, result
 
 
 def main() -> None:

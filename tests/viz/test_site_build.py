@@ -171,6 +171,9 @@ def test_cli_browse(dataset: Path, tmp_path: Path) -> None:
         assert result.exit_code == 1 and message in result.stderr and "Traceback" not in result.output
     result = runner.invoke(cli, ["browse", str(tmp_path / "missing.zarr"), "-o", str(tmp_path / "m")])
     assert result.exit_code == 1 and result.stderr.startswith("error: ") and not (tmp_path / "m").exists()
+    result = runner.invoke(cli, ["browse", str(dataset), "-o", str(tmp_path / "w"), "--tile-width", "1000"])
+    assert result.exit_code == 1 and "frames_per_strip * tile_width_px" in result.stderr  # too tall for WebP
+    assert "Traceback" not in result.output and not (tmp_path / "w").exists()
     result = runner.invoke(cli, ["browse", str(dataset), "-o", str(dataset)])
     assert result.exit_code == 1 and "is not a dataset browser" in result.stderr
     assert os.path.isdir(dataset / "trials")
@@ -207,3 +210,17 @@ def test_reduced_thermal_matches_full_registration_reduced(dataset: Path) -> Non
             error = np.abs(small - expected)[seen]
             assert np.median(error) < 0.05 and error.mean() < 0.3  # deg C, on values of 22-55 deg C
             assert float(np.ptp(expected[seen])) > 30  # the disk is in view: the check is not vacuous
+
+
+def test_jpeg_strips(dataset: Path, tmp_path: Path) -> None:
+    import cv2
+
+    params = SiteParams(tile_width_px=TILE_WIDTH_PX, image_format="jpeg")
+    site = build_site(dataset, tmp_path / "site", query='trial_id == "r-cup-30"', params=params).output
+    folder = site / "trials" / "r-cup-30"
+    assert sorted(p.name for p in folder.glob("*.jpg")) == ["strip-000.jpg", "strip-001.jpg", "thumb.jpg"]
+    assert not list(folder.glob("*.webp"))
+    html = (site / "trials" / "r-cup-30.html").read_text()
+    assert 'src="r-cup-30/strip-001.jpg"' in html
+    strip = cv2.imread(str(folder / "strip-001.jpg"))
+    assert strip.shape == (8 * 48, 3 * TILE_WIDTH_PX, 3)  # frames 32-39, 3 views of 64x48

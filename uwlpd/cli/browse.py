@@ -6,6 +6,7 @@ import click
 from tqdm import tqdm
 
 from uwlpd.cli.common import handle_errors
+from uwlpd.meta.base import validate_model
 from uwlpd.viz.site import SiteParams, build_site
 
 
@@ -40,7 +41,8 @@ class SiteProgress:
 @handle_errors
 def browse(dataset: str, output: str, query: str | None, workers: int, tile_width_px: int, image_format: str) -> None:
     """Write a static HTML browser of DATASET to SITE: open SITE/index.html in any browser, or host it."""
-    params = SiteParams(tile_width_px=tile_width_px, image_format=image_format)  # type: ignore[arg-type]
+    params: SiteParams = validate_model(SiteParams, {"tile_width_px": tile_width_px, "image_format": image_format},
+                                        "site parameters")
     progress = SiteProgress()
     try:
         report = build_site(dataset, output, query=query, workers=workers, params=params, progress=progress)

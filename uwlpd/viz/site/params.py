@@ -50,7 +50,8 @@ class SiteParams(StrictModel):
     def _strip_fits(self) -> SiteParams:
         if self.image_format == "webp" and self.frames_per_strip * self.tile_width_px > WEBP_MAX_PX:
             # rows are at most as tall as wide for the 4:3 and 16:9 cameras here; checked again per trial
-            raise ValueError(f"frames_per_strip * tile_width_px must be at most {WEBP_MAX_PX} for WebP strips")
+            raise ValueError(f"frames_per_strip * tile_width_px must be at most {WEBP_MAX_PX} for WebP strips "
+                             "(use a smaller tile width, or --image-format jpeg)")
         return self
 
     @property
