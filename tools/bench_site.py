@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import shutil
 import tempfile
 import time
@@ -80,11 +81,19 @@ def make_multi(source: Path, out: Path, trials: int, frames_each: int) -> list[s
 def timed(fn: object, *args: object, **kwargs: object) -> tuple[float, object]:
     """Wall time of one call and its result; prints the machine's load average before and after."""
     before = os.getloadavg()[0]
+    cpu = _cpu_s()
     start = time.perf_counter()
     result = fn(*args, **kwargs)  # type: ignore[operator]
     took = time.perf_counter() - start
-    print(f"    ({took:.1f} s at load average {before:.1f} -> {os.getloadavg()[0]:.1f})")
+    print(f"    ({took:.1f} s wall, {_cpu_s() - cpu:.1f} CPU-s in this process and its workers, "
+          f"load average {before:.1f} -> {os.getloadavg()[0]:.1f})")
     return took, result
+
+
+def _cpu_s() -> float:
+    """CPU seconds of this process and its finished child processes (the build's workers)."""
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 
 def main() -> None:
