@@ -16,14 +16,18 @@ import numpy as np
 import pytest
 
 import uwlpd
+from uwlpd.errors import MissingDependencyError
 from uwlpd.viz.site import SiteParams, build_site
+from uwlpd.viz.site.browser import chromium_path
 from uwlpd.viz.site.frames import color_tile, tile_size
 
 from .site_data import CALIBRATION_ID, ROBOT, SIM_ID, TILE_WIDTH_PX, make_site_dataset
 
 sync_api = pytest.importorskip("playwright.sync_api", reason="playwright is not installed (the dev extra)")
-if shutil.which("chromium") is None:
-    pytest.skip("no chromium on PATH (bash tools/setup_system.sh --browser)", allow_module_level=True)
+try:
+    CHROMIUM = chromium_path()  # the system chromium, as tools/site_screenshots.py uses it
+except MissingDependencyError as exc:
+    pytest.skip(str(exc), allow_module_level=True)
 
 PARAMS = SiteParams(tile_width_px=TILE_WIDTH_PX)
 
@@ -45,7 +49,7 @@ def site(dataset: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture(scope="module")
 def browser() -> Iterator[Any]:
     with sync_api.sync_playwright() as playwright:
-        launched = playwright.chromium.launch(executable_path=shutil.which("chromium"), headless=True)
+        launched = playwright.chromium.launch(executable_path=CHROMIUM, headless=True)
         yield launched
         launched.close()
 
