@@ -16,7 +16,7 @@ from uwlpd.calib.register import BoxRegistration  # noqa: E402
 from uwlpd.demo import run_demo  # noqa: E402
 from uwlpd.errors import LoaderError  # noqa: E402
 from uwlpd.loaders import FIELDS, FieldDataset, FieldSequenceDataset  # noqa: E402
-from uwlpd.viz.trial import thermal_on_color  # noqa: E402
+from uwlpd.viz.trial import registered_thermal  # noqa: E402
 
 ACCEPTANCE = ["color", "depth", "thermal", "liquid", "valid", "time"]
 
@@ -75,7 +75,7 @@ def test_a_sample_is_the_stored_arrays_in_units(demo: Path) -> None:
             np.testing.assert_allclose(sample["K"], want["K"], rtol=1e-6)
             # the pictures register the same way (deg C there)
             trial = ds.trial(trial_id)
-            thermal_c = thermal_on_color(trial, i, ds.calibrations[trial.meta.calibration_id].map)
+            thermal_c = registered_thermal(trial, i, ds.calibrations[trial.meta.calibration_id].map)[0]
             np.testing.assert_allclose(sample["thermal"] - 273.15, thermal_c, atol=2e-3)
 
 

@@ -13,7 +13,7 @@ from click.testing import CliRunner
 import uwlpd
 from uwlpd.cli.main import cli
 from uwlpd.demo import run_demo
-from uwlpd.viz.trial import thermal_on_color
+from uwlpd.viz.trial import registered_thermal
 
 from ..conftest import make_sim
 
@@ -91,7 +91,7 @@ def test_recording_holds_the_trial(demo: Path, tmp_path: Path) -> None:
             np.testing.assert_array_equal(image(depth, "DepthImage", np.uint16), trial.depth[i])
             np.testing.assert_array_equal(image(timed["/camera/color"][i], "Image", np.uint8, 3), trial.color[i])
             np.testing.assert_allclose(image(timed["/thermal/raw"][i], "Image", np.float32), trial.thermal_c(i))
-            registered = thermal_on_color(trial, i, ds.calibrations[trial.meta.calibration_id].map)
+            registered = registered_thermal(trial, i, ds.calibrations[trial.meta.calibration_id].map)[0]
             np.testing.assert_array_equal(image(timed["/camera/thermal"][i], "Image", np.float32), registered)
         assert 20 < float(trial.thermal_c(0).mean()) < 40  # degrees C, not centikelvin
     assert not list(tmp_path.glob(".trial.rrd.partial-*"))

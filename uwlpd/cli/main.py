@@ -23,6 +23,7 @@ COMMAND_MODULES = [
     "uwlpd.cli.train",
     "uwlpd.cli.evaluate",
     "uwlpd.cli.export",
+    "uwlpd.cli.browse",
 ]
 
 

@@ -28,6 +28,8 @@ CROISSANT_NAME = "croissant.json"
 TRIALS_TABLE_NAME = "trials.csv"
 FRAMES_TABLE_NAME = "frames.parquet"
 """The frame table of a release: one row per frame (trial_id, frame and the frame fields)."""
+SITE_NAME = "site"
+"""The dataset browser's folder in a release (``release build --site``); its entry page is ``site/index.html``."""
 STORE_NAMES = {"zarr": "dataset.zarr", "hdf5": "dataset.h5"}
 """Path of the dataset store inside a release, by store format."""
 

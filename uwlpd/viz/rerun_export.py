@@ -36,7 +36,7 @@ from uwlpd.errors import ExportError, require
 from uwlpd.meta.geometry import ThermalMap
 from uwlpd.meta.trial import CameraModel
 from uwlpd.store.dataset import Dataset, Trial
-from uwlpd.viz.trial import thermal_on_color
+from uwlpd.viz.trial import registered_thermal
 
 logger = logging.getLogger(__name__)
 
@@ -183,7 +183,7 @@ def _frame_archetypes(rr: Any, trial: Trial, index: int, thermal_map: ThermalMap
         raw = trial.thermal[index] if not trial.thermal_radiometry.has_temperature else trial.thermal_c(index)
         out.append(("thermal/raw", rr.Image(np.asarray(raw, np.float32), color_model="L")))
         if thermal_map is not None:
-            out.append(("camera/thermal", rr.Image(thermal_on_color(trial, index, thermal_map), color_model="L")))
+            out.append(("camera/thermal", rr.Image(registered_thermal(trial, index, thermal_map)[0], color_model="L")))
     return out
 
 
