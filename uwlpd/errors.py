@@ -62,6 +62,11 @@ class CorruptDataError(LayoutError):
     does not decode. The message names the file; re-write the trial or restore the file."""
 
 
+class ColorCodecError(UwlpdError, ValueError):
+    """A color codec spec is malformed (``--color-codec``), or the dataset cannot hold it: a
+    lossy codec for HDF5, a codec other than the one the dataset was created with."""
+
+
 class TrialNotFoundError(UwlpdError, KeyError):
     """No complete trial with that id in the dataset."""
 

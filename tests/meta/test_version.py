@@ -9,7 +9,8 @@ from uwlpd.meta.version import FORMAT_VERSION, check_format_version, is_newer_mi
 
 
 def test_current_version() -> None:
-    assert FORMAT_VERSION == "1.3"
+    assert FORMAT_VERSION == "1.4"
+    assert check_format_version("1.4", "ds") == (1, 4)
     assert check_format_version("1.3", "ds") == (1, 3)
     assert check_format_version("1.2", "ds") == (1, 2)
     assert check_format_version("1.1", "ds") == (1, 1)
@@ -46,5 +47,5 @@ def test_malformed(bad: object) -> None:
 
 
 def test_is_newer_minor() -> None:
-    assert is_newer_minor((1, 4)) and not is_newer_minor((1, 3)) and not is_newer_minor((1, 0))
+    assert is_newer_minor((1, 5)) and not is_newer_minor((1, 4)) and not is_newer_minor((1, 0))
     assert not is_newer_minor((2, 2))

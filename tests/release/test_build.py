@@ -22,7 +22,7 @@ def test_release_layout_and_manifest(release: Path, dataset: Path) -> None:
     names = sorted(p.name for p in release.iterdir())
     assert names == ["README.md", "croissant.json", "dataset.zarr", "manifest.json", "trials.csv"]
     manifest = read_manifest(release)
-    assert (manifest.version, manifest.format_version, manifest.store) == ("1.0.0", "1.3", "dataset.zarr")
+    assert (manifest.version, manifest.format_version, manifest.store) == ("1.0.0", "1.4", "dataset.zarr")
     assert manifest.uwlpd_version == uwlpd.__version__ and manifest.parent is None
     assert sorted(manifest.trials) == ["r0", "r1", "r2", "s0"]
     on_disk = {p.relative_to(release).as_posix() for p in release.rglob("*") if p.is_file()}

@@ -315,7 +315,7 @@ class BackendConformance:
                 uwlpd.open_dataset(filled)
 
     def test_newer_minor_ignores_new_fields(self, filled: Path) -> None:
-        self.set_root_attr(filled, layout.FORMAT_ATTR, "1.4")
+        self.set_root_attr(filled, layout.FORMAT_ATTR, "1.5")
         self.set_trial_attr(filled, "r0", "future_field", {"x": 1})
         self.set_group_attr(filled, "calibrations/cal-1", "future_field", [1, 2])
         with uwlpd.open_dataset(filled) as ds:

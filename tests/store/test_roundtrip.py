@@ -102,7 +102,7 @@ def test_zarr_hdf5_zarr_identical(source: Path, tmp_path: Path) -> None:
 
 def test_plain_zarr_reads_a_dataset(source: Path) -> None:
     root = zarr.open_group(source, mode="r")
-    assert root.attrs["uwlpd_format"] == "1.3"
+    assert root.attrs["uwlpd_format"] == "1.4"
     assert root.attrs["dataset"]["name"] == "test"
     trial = root["trials/r0"]
     assert trial.attrs["variables"]["arm"] in ("left", "right") and trial.attrs["complete"] is True
@@ -117,7 +117,7 @@ def test_plain_h5py_reads_a_dataset(source: Path, tmp_path: Path) -> None:
     h5 = tmp_path / "b.h5"
     convert_dataset(source, h5)
     with h5py.File(h5, "r") as f:
-        assert f.attrs["uwlpd_format"] == "1.3"
+        assert f.attrs["uwlpd_format"] == "1.4"
         assert json.loads(f.attrs["dataset"])["name"] == "test"
         trial = f["trials/r0"]
         assert json.loads(trial.attrs["variables"])["fill"] in (0, 30, 60, 90)

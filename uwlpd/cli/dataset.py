@@ -25,6 +25,7 @@ def describe(ds: Dataset) -> str:
         f"  license:      {info.license}",
         f"  trials:       {len(ds.trial_ids)}",
         f"  calibrations: {len(ds.calibration_ids)}",
+        f"  color codec:  {ds.color_codec}",
     ]
     if info.description:
         lines.insert(1, f"  {info.description}")
@@ -97,17 +98,24 @@ def validate(dataset: str, deep: bool) -> None:
 @click.argument("destination")
 @click.option("--format", "fmt", type=click.Choice(["zarr", "hdf5"]), default=None,
               help="Format of DESTINATION (default: from its suffix; .h5/.hdf5 = HDF5).")
+@click.option("--color-codec", "color_codec", default=None, metavar="CODEC",
+              help="Re-encode color: lossless, jpeg[:QUALITY], jpegxl[:lossless|QUALITY] (default: as SOURCE "
+                   "stores it; lossless for HDF5). Everything else is copied unchanged.")
 @click.option("--wait", "wait_s", type=click.FloatRange(min=0), default=0.0, show_default=True, metavar="SECONDS",
               help="Wait up to SECONDS for another writer of the dataset to finish (default: fail at once).")
 @handle_errors
-def convert(source: str, destination: str, fmt: str | None, wait_s: float) -> None:
-    """Copy SOURCE into a new dataset DESTINATION in another format, losslessly."""
+def convert(source: str, destination: str, fmt: str | None, color_codec: str | None, wait_s: float) -> None:
+    """Copy SOURCE into a new dataset DESTINATION (another format, or color re-encoded)."""
+    from uwlpd.meta.color_codec import parse_color_codec
+
+    codec = None if color_codec is None else parse_color_codec(color_codec)
     with open_dataset(source) as ds:
         total = len(ds.trial_ids)
     with tqdm(total=total, desc="convert", unit="trial", disable=None) as bar:
         count = convert_dataset(source, destination, format=fmt, progress=lambda _tid: bar.update(),
-                                 wait_s=wait_s)
-    click.echo(f"converted {count} trials: {source} -> {destination}")
+                                 wait_s=wait_s, color_codec=codec)
+    suffix = "" if codec is None else f", color as {codec}"
+    click.echo(f"converted {count} trials: {source} -> {destination}{suffix}")
 
 
 def register(group: click.Group) -> None:

@@ -32,23 +32,29 @@ from uwlpd.recordings.compressed import DEFAULT_MAX_IMAGE_PIXELS
 @click.option("--max-image-pixels", type=click.IntRange(min=1), default=DEFAULT_MAX_IMAGE_PIXELS, show_default=True,
               help="Decoded-size limit of compressed images, px: a larger one (by its header) is refused before it "
                    "is decoded. Raise it for trusted recordings of bigger cameras.")
+@click.option("--color-codec", "color_codec", default=None, metavar="CODEC",
+              help="How a new dataset stores color: lossless (default), jpeg[:QUALITY] (95), jpegxl[:lossless|QUALITY] "
+                   "(lossless: 90). Depth, thermal and labels stay lossless; labels never depend on it. Zarr only "
+                   "for the lossy ones (docs/format.md).")
 @click.option("--wait", "wait_s", type=click.FloatRange(min=0), default=0.0, show_default=True, metavar="SECONDS",
               help="Wait up to SECONDS for another writer of the dataset to finish (default: fail at once).")
 @handle_errors
 def ingest(recordings: tuple[str, ...], calibration: str, output: str, fmt: str | None, workers: int,
            scheduler: str | None, keep_going: bool, resume: bool, overwrite: bool, color_topic: str | None,
            depth_topic: str | None, thermal_topic: str | None, radiometry: str | None,
-           max_image_pixels: int, wait_s: float) -> None:
+           max_image_pixels: int, color_codec: str | None, wait_s: float) -> None:
     """Convert RECORDINGS (MCAP, ROS 1 bags, folder captures) into a labelled dataset."""
     from uwlpd.ingest.batch import IngestOptions
     from uwlpd.ingest.batch import ingest as run
+    from uwlpd.meta.color_codec import parse_color_codec
     from uwlpd.meta.radiometry import parse_radiometry
 
     options = IngestOptions(format=fmt, workers=workers, scheduler=scheduler, keep_going=keep_going,
                             resume=resume, overwrite=overwrite, wait_s=wait_s,
                             topics={"color": color_topic, "depth": depth_topic, "thermal": thermal_topic},
                             thermal_radiometry=None if radiometry is None else parse_radiometry(radiometry),
-                            max_image_pixels=max_image_pixels)
+                            max_image_pixels=max_image_pixels,
+                            color_codec=None if color_codec is None else parse_color_codec(color_codec))
     with tqdm(total=len(recordings), desc="ingest", unit="trial", disable=None) as bar:
         try:
             report = run(recordings, calibration, output, options, progress=lambda _o: bar.update())

@@ -32,9 +32,13 @@ def parse_size(text: str, option: str = "--size") -> tuple[int, int]:
                    "--skip-existing is the older name.")
 @click.option("--wait", "wait_s", type=click.FloatRange(min=0), default=0.0, show_default=True, metavar="SECONDS",
               help="Wait up to SECONDS for another writer of the dataset to finish (default: fail at once).")
+@click.option("--color-codec", "color_codec", default=None, metavar="CODEC",
+              help="How a new dataset stores color: lossless (default), jpeg[:QUALITY] (95), jpegxl[:lossless|QUALITY] "
+                   "(lossless: 90). Depth, thermal and labels stay lossless; labels never depend on it. Zarr only "
+                   "for the lossy ones (docs/format.md).")
 @handle_errors
 def ingest_sim(render_dirs: tuple[str, ...], output: str, fmt: str | None, fps: float, overwrite: bool,
-               resume: bool, wait_s: float) -> None:
+               resume: bool, wait_s: float, color_codec: str | None) -> None:
     """Convert simulated RENDER_DIRS (Blender layout) into sim trials of a dataset."""
     from uwlpd.errors import IngestError
     from uwlpd.ingest.sim import SimIngestParams
@@ -42,7 +46,12 @@ def ingest_sim(render_dirs: tuple[str, ...], output: str, fmt: str | None, fps: 
 
     if overwrite and resume:
         raise UserError("--overwrite and --resume exclude each other")
-    params = SimIngestParams(fps=fps, format=fmt, overwrite=overwrite, resume=resume, wait_s=wait_s)
+    from uwlpd.meta.color_codec import parse_color_codec
+
+    if color_codec is not None:
+        parse_color_codec(color_codec)  # a malformed spec fails before any folder is read
+    params = SimIngestParams(fps=fps, format=fmt, overwrite=overwrite, resume=resume, wait_s=wait_s,
+                             color_codec=color_codec)
     with tqdm(total=len(render_dirs), desc="ingest-sim", unit="trial", disable=None) as bar:
         try:
             report = run(render_dirs, output, params, progress=lambda _o: bar.update())

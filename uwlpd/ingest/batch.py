@@ -25,12 +25,13 @@ from dataclasses import dataclass, field
 import fsspec
 
 from uwlpd.calib.calibrate import load_calibration
-from uwlpd.errors import IngestError, TrialExistsError, UwlpdError
+from uwlpd.errors import ColorCodecError, IngestError, TrialExistsError, UwlpdError
 from uwlpd.groundtruth import GroundTruthParams
 from uwlpd.ingest.sources import IngestReport, Source, TrialOutcome
 from uwlpd.ingest.trial import RecordingSource
 from uwlpd.ingest.workers import WorkerDied, run_in_processes
 from uwlpd.meta.calibration import Calibration
+from uwlpd.meta.color_codec import ColorCodec
 from uwlpd.meta.dataset import DatasetInfo
 from uwlpd.meta.radiometry import ThermalRadiometry
 from uwlpd.recordings.compressed import DEFAULT_MAX_IMAGE_PIXELS
@@ -38,7 +39,8 @@ from uwlpd.store import layout
 from uwlpd.store.backend import backend_class, detect_format
 from uwlpd.store.dataset import open_dataset
 from uwlpd.store.lock import acquire_lock
-from uwlpd.store.writer import DatasetWriter
+from uwlpd.store.opening import check_color_codec
+from uwlpd.store.writer import DatasetWriter, check_store_codec
 
 __all__ = ["IngestOptions", "IngestReport", "TrialOutcome", "ingest", "ingest_sources", "write_source"]
 
@@ -72,6 +74,9 @@ class IngestOptions:
     """Decoded-size limit of compressed images, px (``--max-image-pixels``; see ``open_recording``)."""
     wait_s: float = 0.0
     """How long to wait for another writer of the dataset to finish, s (0: fail at once)."""
+    color_codec: ColorCodec | None = None
+    """How a dataset the run creates stores color (``None``: lossless); a dataset that exists keeps its
+    own codec, and naming another one is an error (``uwlpd convert --color-codec`` re-encodes)."""
 
 
 def write_source(source: Source, dataset_url: str, options: IngestOptions,
@@ -138,6 +143,9 @@ def ingest_sources(
     """
     options = options or IngestOptions()
     kind = options.format or detect_format(dataset_url, for_create=True)
+    if options.color_codec is not None:
+        check_color_codec(options.color_codec, kind, dataset_url)
+        check_store_codec(options.color_codec)
     with acquire_lock(dataset_url, wait_s=options.wait_s) as lock:
         if kind == "hdf5":
             return _ingest_via_zarr(list(sources), dataset_url, options, progress, calibrations)
@@ -188,14 +196,25 @@ def _prepare(url: str, kind: str, calibrations: Sequence[Calibration], options: 
     """Create the dataset if needed, add the calibrations, remove staging (``resume``); returns
     the ids of the trials it holds."""
     if not backend_class(kind).exists(url):
-        DatasetWriter.create(url, options.info or _default_info(url), format=kind).close()
+        DatasetWriter.create(url, options.info or _default_info(url), format=kind,
+                             color_codec=options.color_codec).close()
     with DatasetWriter.open(url) as writer:
+        _check_same_codec(writer, options.color_codec)
         for calibration in calibrations:
             if not writer.has_calibration(calibration.id):
                 writer.add_calibration(calibration.meta, calibration.points_color, calibration.points_thermal)
         if options.resume:
             writer.remove_staging()
         return set(writer.trial_ids())
+
+
+def _check_same_codec(writer: DatasetWriter, codec: ColorCodec | None) -> None:
+    """A dataset's trials share one color codec: naming another for an existing dataset is an error."""
+    if codec is not None and codec != writer.color_codec:
+        raise ColorCodecError(
+            f"{writer.backend.url} stores color as {writer.color_codec}, not {codec}: every trial of a dataset "
+            f"shares one color codec. Ingest into a new dataset, or re-encode this one with `uwlpd convert "
+            f"{writer.backend.url} NEW --color-codec {codec}`")
 
 
 def _plan(sources: list[Source], done: set[str], url: str,

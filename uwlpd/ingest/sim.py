@@ -42,6 +42,7 @@ from uwlpd import __version__
 from uwlpd.errors import ShapeError, SimIngestError, SynthError
 from uwlpd.ingest.batch import IngestOptions, Progress, ingest_sources
 from uwlpd.ingest.sources import ConvertedTrial, IngestReport
+from uwlpd.meta.color_codec import parse_color_codec
 from uwlpd.meta.dataset import DatasetInfo
 from uwlpd.meta.trial import InputDigest, Provenance, Quality, SimTrialMeta, SimVariables
 
@@ -68,6 +69,8 @@ class SimIngestParams(BaseModel):
         resume: leave trials already in the dataset alone (and say so), as ``uwlpd ingest
             --resume`` does (:mod:`uwlpd.ingest.batch`).
         wait_s: how long to wait for another writer of the dataset to finish, s (0: fail at once).
+        color_codec: how a dataset the run creates stores color (``jpeg:95``; ``None``: lossless, or
+            the existing dataset's codec).
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -78,6 +81,7 @@ class SimIngestParams(BaseModel):
     overwrite: bool = False
     resume: bool = False
     wait_s: float = Field(0.0, ge=0)
+    color_codec: str | None = None
 
 
 @dataclass(frozen=True)
@@ -309,6 +313,7 @@ def ingest_sim(
     url = os.fspath(output)
     name = os.path.splitext(os.path.basename(url.rstrip("/")))[0] or "uwlpd-sim"
     options = IngestOptions(format=p.format, overwrite=p.overwrite, resume=p.resume, wait_s=p.wait_s,
+                            color_codec=None if p.color_codec is None else parse_color_codec(p.color_codec),
                             info=DatasetInfo(name=name, description="simulated renders (uwlpd ingest-sim)"))
     sources = [RenderSource(f, p.fps, p.start_ns) for f in folders]
     return ingest_sources(sources, url, options, progress)

@@ -114,6 +114,10 @@ class Provenance(StrictModel):
         "radiometry the counts were read with (thermal_radiometry: 'relative' or 'linear:SCALE_K,OFFSET_K')."
     )
     steps: list[str] = Field(default_factory=list, description="Ground-truth steps applied, in order.")
+    color_codec: str | None = Field(
+        None, description="How the color array is stored (format 1.4: 'jpeg:95', 'jpegxl:lossless', ...); "
+        "absent: lossless. Labels are computed from the decoded recording, never from stored color."
+    )
 
 
 class Quality(StrictModel):

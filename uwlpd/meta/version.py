@@ -6,7 +6,7 @@ import re
 
 from uwlpd.errors import FormatVersionError
 
-FORMAT_VERSION = "1.3"
+FORMAT_VERSION = "1.4"
 """Format version this uwlpd writes (``uwlpd_format`` root attribute, ``major.minor``)."""
 
 FORMAT_MAJOR, FORMAT_MINOR = (int(p) for p in FORMAT_VERSION.split("."))

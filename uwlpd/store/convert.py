@@ -1,4 +1,9 @@
-"""Lossless copies between datasets and backends (``uwlpd convert``)."""
+"""Copies between datasets and backends (``uwlpd convert``), optionally re-encoding color.
+
+Every array is copied unchanged except color when ``color_codec`` names another codec than the
+source's: then the decoded source frames are encoded with it (``uwlpd convert SRC DST --color-codec
+jpeg:95``). Labels, depth and thermal are always copied as they are.
+"""
 
 from __future__ import annotations
 
@@ -10,10 +15,13 @@ from collections.abc import Callable
 import fsspec
 
 from uwlpd.errors import DatasetExistsError, UwlpdError
+from uwlpd.meta.color_codec import LOSSLESS, ColorCodec, parse_color_codec
+from uwlpd.meta.version import FORMAT_VERSION
 from uwlpd.store import layout
 from uwlpd.store.backend import backend_class, detect_format, is_remote, local_path
 from uwlpd.store.dataset import Dataset, open_dataset
 from uwlpd.store.lock import acquire_lock
+from uwlpd.store.opening import check_color_codec, read_color_codec
 from uwlpd.store.writer import DatasetWriter
 
 
@@ -45,8 +53,9 @@ def copy_trials(
 def convert_dataset(
     source: str | os.PathLike[str], destination: str | os.PathLike[str], *,
     format: str | None = None, progress: Callable[[str], None] | None = None, wait_s: float = 0.0,
+    color_codec: ColorCodec | str | None = None,
 ) -> int:
-    """Copy a dataset into a new one, arrays and attributes unchanged.
+    """Copy a dataset into a new one, arrays and attributes unchanged (color re-encoded on request).
 
     The destination's lock is held throughout. A local Zarr destination is built under a hidden
     name beside it (``.<name>.partial-<hex>``) and renamed into place when complete; an HDF5 one
@@ -60,26 +69,34 @@ def convert_dataset(
             suffix (``.h5``/``.hdf5`` -> HDF5, anything else Zarr).
         progress: called with each trial id after it is written.
         wait_s: how long to wait for another writer of ``destination``, s.
+        color_codec: how ``destination`` stores color (``"jpeg:95"``). Default: as the source does,
+            for a Zarr destination; lossless for HDF5, which holds only lossless color (the source's
+            decoded pixels, exactly).
 
     Returns:
         The number of trials copied. On failure nothing is left at ``destination``.
 
     Raises:
         DatasetExistsError: ``destination`` exists. DatasetLockedError: another writer has it.
+        ColorCodecError: ``color_codec`` is malformed, or lossy for an HDF5 destination.
     """
     source, destination = os.fspath(source), os.fspath(destination)
     if os.path.abspath(source) == os.path.abspath(destination):
         raise UwlpdError(f"source and destination are the same: {source}")
     kind = format or detect_format(destination, for_create=True)
+    if color_codec is not None:
+        check_color_codec(parse_color_codec(color_codec), kind, destination)
     with acquire_lock(destination, wait_s=wait_s), open_dataset(source) as src:
         if backend_class(kind).exists(destination):
             raise DatasetExistsError(f"{destination} already exists; convert writes a new dataset")
+        codec = parse_color_codec(color_codec) if color_codec is not None else \
+            read_color_codec(src.backend) if kind == "zarr" else LOSSLESS
         if kind == "zarr" and not is_remote(destination):
-            return _convert_staged(src, local_path(destination), progress)
-        writer = DatasetWriter.create(destination, src.info, format=kind)
+            return _convert_staged(src, local_path(destination), progress, codec)
+        writer = DatasetWriter.create(destination, src.info, format=kind, color_codec=codec)
         try:
             with writer:
-                writer.backend.set_root_attrs(src.backend.root_attrs())
+                writer.backend.set_root_attrs(_root_attrs(src, codec))
                 return copy_trials(src, writer, progress=progress)
         except BaseException:
             if kind == "zarr":
@@ -89,11 +106,21 @@ def convert_dataset(
             raise
 
 
-def _convert_staged(src: Dataset, destination: str, progress: Callable[[str], None] | None) -> int:
+def _root_attrs(src: Dataset, codec: ColorCodec) -> dict[str, object]:
+    """The source's root attributes with the destination's format version and color codec."""
+    attrs = {k: v for k, v in src.backend.root_attrs().items() if k != layout.COLOR_CODEC_ATTR}
+    attrs[layout.FORMAT_ATTR] = FORMAT_VERSION
+    if codec.kind != "lossless":
+        attrs[layout.COLOR_CODEC_ATTR] = str(codec)
+    return attrs
+
+
+def _convert_staged(src: Dataset, destination: str, progress: Callable[[str], None] | None,
+                    codec: ColorCodec) -> int:
     stage = layout.sibling(destination, layout.PARTIAL_PREFIX, uuid.uuid4().hex[:12])
     try:
-        with DatasetWriter.create(stage, src.info, format="zarr") as writer:
-            writer.backend.set_root_attrs(src.backend.root_attrs())
+        with DatasetWriter.create(stage, src.info, format="zarr", color_codec=codec) as writer:
+            writer.backend.set_root_attrs(_root_attrs(src, codec))
             count = copy_trials(src, writer, progress=progress)
         os.rename(stage, destination)
     except BaseException:

@@ -21,6 +21,7 @@ from uwlpd.errors import (
 )
 from uwlpd.meta.base import drop_unknown, validate_model
 from uwlpd.meta.calibration import Calibration, CalibrationMeta
+from uwlpd.meta.color_codec import ColorCodec
 from uwlpd.meta.dataset import DatasetInfo
 from uwlpd.meta.radiometry import ThermalRadiometry
 from uwlpd.meta.trial import RobotTrialMeta, SimTrialMeta, parse_trial_meta
@@ -29,7 +30,7 @@ from uwlpd.store import layout
 from uwlpd.store.backend import ArrayHandle, Backend
 from uwlpd.store.catalog import Catalog, catalog_rows, flatten_meta
 from uwlpd.store.checks import array_problems
-from uwlpd.store.opening import format_version, open_backend, read_info
+from uwlpd.store.opening import format_version, open_backend, read_color_codec, read_info
 from uwlpd.store.writer import DatasetWriter
 
 AnyMeta = RobotTrialMeta | SimTrialMeta
@@ -240,6 +241,7 @@ class Dataset:
     Attributes:
         url: where it is. format: ``"zarr"`` or ``"hdf5"``. info: its DatasetInfo.
         format_version: ``(major, minor)`` of the stored format.
+        color_codec: how its color is stored (``lossless``, ``jpeg:95``, ...; format 1.4).
     """
 
     def __init__(self, backend: Backend) -> None:
@@ -249,6 +251,7 @@ class Dataset:
         self.mode = "r"
         self.info: DatasetInfo = read_info(backend)
         self.format_version = format_version(backend)
+        self.color_codec: ColorCodec = read_color_codec(backend)
 
     # -- context ----------------------------------------------------------------------
 

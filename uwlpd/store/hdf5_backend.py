@@ -22,6 +22,7 @@ import h5py
 import numpy as np
 
 from uwlpd.errors import (
+    ColorCodecError,
     CorruptDataError,
     DatasetExistsError,
     DatasetNotFoundError,
@@ -88,6 +89,14 @@ def _bad_attr(obj: h5py.HLObject, key: str, exc: Exception) -> CorruptDataError:
                             "is damaged: restore it or re-write the group")
 
 
+def hdf5_color_codec_error(codec: str, where: str) -> ColorCodecError:
+    """HDF5 stores color losslessly only: JPEG or JPEG XL as an HDF5 filter would need a plugin
+    that plain h5py lacks, so such a file would not be readable by h5py alone (docs/format.md)."""
+    return ColorCodecError(f"{where}: HDF5 datasets store color losslessly only (--color-codec lossless), not "
+                           f"{codec}: a JPEG or JPEG XL filter would need an HDF5 plugin that plain h5py lacks. "
+                           "Write a Zarr dataset (a .zarr output) for compact color")
+
+
 def hdf5_filters(codec: Codec, dtype: np.dtype[Any]) -> dict[str, Any]:
     """``create_dataset`` keyword arguments for a layout :class:`Codec` (built-in filters only).
 
@@ -148,6 +157,8 @@ class Hdf5GroupWriter(GroupWriter):
         self._group = file.require_group(self._path)
 
     def create_array(self, spec: ArraySpec, shape: tuple[int, ...], attrs: JSONDict) -> Any:
+        if spec.image_codec is not None:
+            raise hdf5_color_codec_error(str(spec.image_codec), self._file.filename)
         if 0 in shape:  # HDF5 cannot chunk an empty array; store it contiguous
             dataset = self._group.create_dataset(spec.name, shape=shape, dtype=spec.dtype)
         else:

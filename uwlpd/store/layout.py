@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from uwlpd.errors import LayoutError
+from uwlpd.meta.color_codec import ColorCodec
 from uwlpd.meta.radiometry import CENTIKELVIN, RELATIVE, ThermalRadiometry
 
 FORMAT_ATTR = "uwlpd_format"
@@ -37,6 +38,9 @@ TRASH_PREFIX = ".trash-"
 COMMIT_ATTR = "uwlpd_commit"
 """Group attribute holding a trial's or calibration's commit record (format 1.3), written last:
 each array's shape, dtype and codec and each stored file's size and crc32c."""
+COLOR_CODEC_ATTR = "color_codec"
+"""Root attribute (format 1.4): the dataset's color codec (``jpeg:95``); absent: ``lossless``. The
+color array carries the same attribute, and its Zarr metadata names the codec itself."""
 CATALOG_CRC_ATTR = "rows_crc32c"
 """Catalog attribute: crc32c of the canonical JSON of its ``rows`` (format 1.3)."""
 STORE_ATTRS = (COMPLETE_ATTR, COMMIT_ATTR)
@@ -82,6 +86,8 @@ class ArraySpec:
         per_frame: whether axis 0 is the frame axis (chunked frame-major and sharded).
         description: what the array holds.
         attrs: further fixed attributes.
+        image_codec: a per-frame image codec that replaces ``codec`` (color stored as JPEG or
+            JPEG XL, :mod:`uwlpd.store.color_codecs`); ``None``: ``codec``.
     """
 
     name: str
@@ -92,6 +98,7 @@ class ArraySpec:
     per_frame: bool = True
     description: str = ""
     attrs: Mapping[str, object] = field(default_factory=dict)
+    image_codec: ColorCodec | None = None
 
     def default_attrs(self) -> dict[str, object]:
         """Attributes every array of this spec carries."""

@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-from uwlpd.errors import MetadataError, NotADatasetError
+from uwlpd.errors import ColorCodecError, MetadataError, NotADatasetError
 from uwlpd.meta.base import drop_unknown, validate_model
+from uwlpd.meta.color_codec import LOSSLESS, ColorCodec, parse_color_codec
 from uwlpd.meta.dataset import DatasetInfo
 from uwlpd.meta.version import check_format_version, is_newer_minor, parse_format_version
 from uwlpd.store import layout
@@ -48,3 +49,33 @@ def read_info(backend: Backend) -> DatasetInfo:
         data = drop_unknown(DatasetInfo, data)
     info: DatasetInfo = validate_model(DatasetInfo, data, f"DatasetInfo of {backend.url}")
     return info
+
+
+def read_color_codec(backend: Backend) -> ColorCodec:
+    """The dataset's color codec (root ``color_codec``, format 1.4); ``lossless`` where absent.
+
+    Raises:
+        ColorCodecError: the attribute is not a codec spec.
+    """
+    value = backend.root_attrs().get(layout.COLOR_CODEC_ATTR)
+    if value is None:
+        return LOSSLESS
+    if not isinstance(value, str):
+        raise ColorCodecError(f"{backend.url}: root attribute {layout.COLOR_CODEC_ATTR!r} is {value!r}, not a "
+                              "codec spec such as 'jpeg:95'")
+    try:
+        return parse_color_codec(value)
+    except ColorCodecError as exc:
+        raise ColorCodecError(f"{backend.url}: root attribute {layout.COLOR_CODEC_ATTR!r}: {exc}") from None
+
+
+def check_color_codec(codec: ColorCodec, format: str, where: str) -> None:
+    """Refuse a color codec the dataset's format cannot hold (HDF5: lossless only; see docs/format.md).
+
+    Raises:
+        ColorCodecError: naming the option to use instead.
+    """
+    if codec.kind != "lossless" and format == "hdf5":
+        from uwlpd.store.hdf5_backend import hdf5_color_codec_error
+
+        raise hdf5_color_codec_error(str(codec), where)

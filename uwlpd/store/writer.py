@@ -7,6 +7,7 @@ reads): it holds the dataset's lock, stages every group and commits it with its 
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as dt
 import os
 from collections.abc import Mapping
@@ -17,6 +18,7 @@ import numpy as np
 
 from uwlpd.errors import (
     CalibrationNotFoundError,
+    ColorCodecError,
     CorruptDataError,
     LayoutError,
     MetadataError,
@@ -26,6 +28,7 @@ from uwlpd.errors import (
 )
 from uwlpd.meta.base import check_id, validate_model
 from uwlpd.meta.calibration import CalibrationMeta
+from uwlpd.meta.color_codec import ColorCodec, parse_color_codec
 from uwlpd.meta.dataset import DatasetInfo
 from uwlpd.meta.trial import RobotTrialMeta, SimTrialMeta, parse_trial_meta
 from uwlpd.meta.version import FORMAT_VERSION
@@ -34,7 +37,7 @@ from uwlpd.store.backend import Backend, backend_class, detect_format
 from uwlpd.store.catalog import catalog_attrs, catalog_rows, flatten_meta
 from uwlpd.store.checks import array_problems
 from uwlpd.store.lock import DatasetLock, acquire_lock
-from uwlpd.store.opening import open_backend, read_info
+from uwlpd.store.opening import check_color_codec, open_backend, read_color_codec, read_info
 
 AnyMeta = RobotTrialMeta | SimTrialMeta
 
@@ -57,6 +60,8 @@ class DatasetWriter:
         self._info = info
         self._closed = False
         self._lock = lock
+        self._color_codec = read_color_codec(backend)
+        check_color_codec(self._color_codec, backend.name, backend.url)
 
     # -- construction -----------------------------------------------------------------
 
@@ -64,18 +69,28 @@ class DatasetWriter:
     def create(
         cls, url: str | os.PathLike[str], info: DatasetInfo | Mapping[str, Any], *,
         format: str | None = None, overwrite: bool = False, wait_s: float = 0.0, lock_token: str | None = None,
+        color_codec: ColorCodec | str | None = None,
     ) -> DatasetWriter:
         """Create a new dataset at ``url`` (``format`` from the suffix if not given).
 
         ``wait_s``: how long to wait for another writer's lock, s. ``lock_token``: join the
-        lock a run already holds (its worker processes) instead of taking it.
+        lock a run already holds (its worker processes) instead of taking it. ``color_codec``:
+        how every trial's color is stored (``"jpeg:95"``; default lossless; HDF5: lossless only).
+
+        Raises:
+            ColorCodecError: a malformed codec spec, or one the format cannot hold.
         """
         url = os.fspath(url)
         info = info if isinstance(info, DatasetInfo) else validate_model(DatasetInfo, info, "DatasetInfo")
         if not info.created:
             info = info.model_copy(update={"created": _now()})
         kind = format or detect_format(url, for_create=True)
+        codec = parse_color_codec(color_codec)
+        check_color_codec(codec, kind, url)
+        check_store_codec(codec)
         root = {layout.FORMAT_ATTR: FORMAT_VERSION, layout.INFO_ATTR: info.model_dump(mode="json")}
+        if codec.kind != "lossless":  # a lossless dataset's root is as it was before format 1.4
+            root[layout.COLOR_CODEC_ATTR] = str(codec)
         lock = acquire_lock(url, wait_s=wait_s, token=lock_token)
         try:
             backend = backend_class(kind).create(url, root, overwrite=overwrite)
@@ -142,6 +157,11 @@ class DatasetWriter:
         """The dataset's :class:`DatasetInfo`."""
         return self._info
 
+    @property
+    def color_codec(self) -> ColorCodec:
+        """How this dataset stores color (chosen when it was created)."""
+        return self._color_codec
+
     def set_info(self, info: DatasetInfo) -> None:
         """Replace the dataset's info (for example to bump its content version)."""
         attrs = self.backend.root_attrs()
@@ -187,12 +207,15 @@ class DatasetWriter:
         exists = tid in self._trial_names()
         if exists and not overwrite:
             raise TrialExistsError(f"trial {tid!r} is already in {self.backend.url}; pass overwrite=True")
+        trial = self._with_codec_provenance(trial) if "color" in arrays else trial
         attrs = trial.model_dump(mode="json")
         extra = dict(array_attrs or {})
+        if "color" in arrays:
+            extra["color"] = self._color_attrs(extra.get("color", {}))
         if "thermal" in arrays:
             profile = trial.thermal_radiometry if isinstance(trial, RobotTrialMeta) else None
             extra["thermal"] = layout.thermal_array_attrs(tid, profile, extra.get("thermal", {}))
-        self._write_group(layout.TRIALS, tid, attrs, arrays, layout.TRIAL_ARRAYS, extra,
+        self._write_group(layout.TRIALS, tid, attrs, arrays, self._trial_specs(), extra,
                           overwrite, before_commit=(lambda: self._drop_catalog_row(tid)) if exists else None)
         self._put_catalog_row(trial)
         return trial
@@ -243,6 +266,30 @@ class DatasetWriter:
             if not isinstance(exc, Exception):
                 raise
             raise WriteError(f"adding {name} to trial {trial_id!r} in {self.backend.url} failed: {exc}") from exc
+
+    def _trial_specs(self) -> dict[str, layout.ArraySpec]:
+        """The trial arrays' specs, color with this dataset's codec."""
+        if self._color_codec.kind == "lossless":
+            return layout.TRIAL_ARRAYS
+        color = dataclasses.replace(layout.TRIAL_ARRAYS["color"], image_codec=self._color_codec)
+        return {**layout.TRIAL_ARRAYS, "color": color}
+
+    def _color_attrs(self, given: Mapping[str, Any]) -> dict[str, Any]:
+        """The color array's attributes: ``given`` with ``color_codec`` set to this dataset's (lossy
+        or not, the attribute says how the stored pixels were made; lossless arrays have none)."""
+        out = {k: v for k, v in given.items() if k != layout.COLOR_CODEC_ATTR}
+        if self._color_codec.kind != "lossless":
+            out[layout.COLOR_CODEC_ATTR] = str(self._color_codec)
+        return out
+
+    def _with_codec_provenance(self, trial: AnyMeta) -> AnyMeta:
+        """``trial`` with its provenance's ``color_codec`` set to this dataset's codec (left absent
+        for lossless color unless it was there, so lossless trials keep their metadata)."""
+        provenance = trial.provenance
+        if provenance is None or (self._color_codec.kind == "lossless" and provenance.color_codec is None):
+            return trial
+        updated = provenance.model_copy(update={"color_codec": str(self._color_codec)})
+        return trial.model_copy(update={"provenance": updated})
 
     def _rewrite_with(self, trial_id: str, name: str, array: Any, attrs: Mapping[str, Any]) -> None:
         """Rewrite a trial whole with ``name`` added (backends that cannot update a group)."""
@@ -362,6 +409,18 @@ class DatasetWriter:
     def set_catalog(self, rows: list[dict[str, Any]]) -> None:
         """Store the catalog ``rows`` with their checksum."""
         self.backend.set_group_attrs(layout.CATALOG, catalog_attrs(rows))
+
+
+def check_store_codec(codec: ColorCodec) -> None:
+    """Refuse a color codec that is not a store codec (``video`` is the benchmark's point of comparison).
+
+    Raises:
+        ColorCodecError: ``codec`` is ``video``.
+    """
+    if codec.kind == "video":
+        raise ColorCodecError(
+            f"color codec {codec}: video is measured by tools/bench_color.py as the point of comparison, not "
+            "stored in datasets (a random frame decodes ~3x slower than jpeg); use jpeg[:Q] or jpegxl[:lossless|Q]")
 
 
 def _copy_blocks(source: Any, target: Any, shape: tuple[int, ...]) -> None:

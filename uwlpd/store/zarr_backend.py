@@ -34,6 +34,7 @@ from zarr.codecs import BloscCodec, Crc32cCodec
 from uwlpd.errors import CorruptDataError, DatasetExistsError, DatasetNotFoundError, ReadOnlyError, WriteError
 from uwlpd.store import commit as records
 from uwlpd.store.backend import ArrayHandle, Backend, GroupWriter, JSONDict, is_remote, local_path
+from uwlpd.store.color_codecs import zarr_serializer
 from uwlpd.store.layout import (
     COMMIT_ATTR,
     COMPLETE_ATTR,
@@ -227,19 +228,23 @@ class ZarrGroupWriter(GroupWriter):
             for rel in [r for r in self._sums if r.startswith(f"{spec.name}/")]:
                 del self._sums[rel]
         dims = [_DIM_NAMES.get(d, str(d)) for d in spec.dims]
-        compressor = zarr_compressor(spec.codec)
+        image = spec.image_codec
+        compressor = zarr_compressor(spec.codec) if image is None else None
         array = self._group.create_array(
             spec.name,
             shape=shape,
             dtype=spec.dtype,
             chunks=spec.chunk_shape(shape),
             shards=spec.shard_shape(shape),
+            serializer="auto" if image is None else zarr_serializer(image),
             compressors=[c for c in (compressor, Crc32cCodec()) if c is not None],  # every chunk checksummed
             fill_value=0,
             attributes=attrs,
             dimension_names=dims,
         )
-        self._entries[spec.name] = records.array_entry(shape, spec.dtype, spec.codec)
+        self._entries[spec.name] = records.array_entry(shape, spec.dtype, spec.codec) if image is None else \
+            records.array_entry(shape, spec.dtype, Codec(image.kind, image.quality or 0, "noshuffle"),
+                                color_codec=str(image))
         layout = shard_layout(array) if self._local and spec.per_frame else None
         if layout is None:
             return array

@@ -13,6 +13,8 @@ import numcodecs
 import numpy as np
 from zarr.codecs import BloscCodec, BytesCodec, Crc32cCodec, ZstdCodec
 
+from uwlpd.store.color_codecs import image_chunk_codec
+
 CRC_NBYTES = 4
 """Size of a crc32c."""
 
@@ -239,9 +241,13 @@ def _check_crc(computed: int, stored: bytes | bytearray | memoryview) -> None:
 
 def stored_chunks(codecs: Sequence[object], dtype: np.dtype[Any]) -> StoredChunks | None:
     """How chunks with these inner codecs are stored: ``bytes`` (little-endian), optionally one
-    ``blosc`` or ``zstd``, optionally ``crc32c`` last; ``None`` for anything else."""
+    ``blosc`` or ``zstd``, or one per-frame image codec (:mod:`uwlpd.store.color_codecs`),
+    optionally ``crc32c`` last; ``None`` for anything else."""
     checksum = bool(codecs) and isinstance(codecs[-1], Crc32cCodec)
     codecs = list(codecs[:-1] if checksum else codecs)
+    image = image_chunk_codec(codecs[0]) if len(codecs) == 1 else None
+    if image is not None:  # uwlpd.jpeg, uwlpd.jpegxl: one image file per frame
+        return StoredChunks(image, checksum)
     if not codecs or not little_bytes(codecs[0]) or len(codecs) > 2:
         return None
     if dtype.itemsize > 1 and getattr(codecs[0], "endian", None) is None:
