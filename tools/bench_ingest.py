@@ -4,7 +4,10 @@ Compared with the floor measured in the same run: reading the same MCAP and writ
 arrays with the same codecs, no ground truth. Then the aggregate rate of ``uwlpd ingest`` with
 2 worker processes on two such trials.
 
-    .venv/bin/python tools/bench_ingest.py [--frames 450] [--keep DIR]
+    .venv/bin/python tools/bench_ingest.py [--frames 450] [--keep DIR] [--color-codec jpeg:90]
+
+``--color-codec`` stores color with that codec in the floor, the pipeline and the 2-worker run
+alike, so the floor is the cost of reading the MCAP and encoding the arrays with that codec.
 """
 
 from __future__ import annotations
@@ -21,9 +24,10 @@ import numpy as np
 from uwlpd.calib.calibrate import calibrate_path, save_calibration
 from uwlpd.ingest.batch import IngestOptions, ingest
 from uwlpd.ingest.trial import convert_recording
+from uwlpd.meta.color_codec import parse_color_codec
 from uwlpd.recordings import open_recording
-from uwlpd.store.dataset import create_dataset
 from uwlpd.store.examples import robot_meta
+from uwlpd.store.writer import DatasetWriter
 from uwlpd.synth.calibration import BoardRecordingParams, write_calibration_recording
 from uwlpd.synth.robot import random_trial_params, write_robot_trial
 
@@ -43,7 +47,7 @@ def make_inputs(root: Path, frames: int) -> tuple[list[Path], Path]:
     return trials, calib
 
 
-def floor_once(recording: Path, out: Path) -> float:
+def floor_once(recording: Path, out: Path, codec: str | None = None) -> float:
     start = time.perf_counter()
     rec = open_recording(recording)
     n = min(len(rec.color), len(rec.depth), len(rec.thermal))
@@ -52,7 +56,7 @@ def floor_once(recording: Path, out: Path) -> float:
         "thermal": rec.thermal.frames[:n], "labels/liquid": np.zeros(rec.depth.frames[:n].shape, np.uint8),
         "labels/valid": np.ones(rec.depth.frames[:n].shape, np.uint8),
     }
-    with create_dataset(out, {"name": "floor"}) as writer:
+    with DatasetWriter.create(out, {"name": "floor"}, color_codec=codec) as writer:
         writer.add_trial(robot_meta("floor", np.random.default_rng(0)), arrays)
     return time.perf_counter() - start
 
@@ -74,14 +78,14 @@ def mcap_read_once(recording: Path) -> tuple[float, float]:
     return middle - start, time.perf_counter() - middle
 
 
-def pipeline_once(recording: Path, calib: Path, out: Path) -> tuple[float, dict[str, float]]:
+def pipeline_once(recording: Path, calib: Path, out: Path, codec: str | None = None) -> tuple[float, dict[str, float]]:
     from uwlpd.calib.calibrate import load_calibration
 
     meta = load_calibration(str(calib)).meta
     start = time.perf_counter()
     converted = convert_recording(str(recording), meta)
     write = time.perf_counter()
-    with create_dataset(out, {"name": "pipeline"}) as writer:
+    with DatasetWriter.create(out, {"name": "pipeline"}, color_codec=codec) as writer:
         writer.add_trial(converted.meta, converted.arrays)
     done = time.perf_counter()
     return done - start, {**converted.timings_s, "write": done - write}
@@ -112,7 +116,14 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=450)
     parser.add_argument("--repeat", type=int, default=2)
     parser.add_argument("--keep", type=Path, default=None, help="Reuse/keep generated inputs here.")
+    parser.add_argument("--color-codec", default=None, help="Color codec of every dataset written (default lossless).")
     args = parser.parse_args()
+    codec = None if args.color_codec is None else parse_color_codec(args.color_codec)
+    try:
+        with open("/proc/pressure/cpu") as fh:
+            print(f"cpu pressure before: {fh.readline().strip()}")
+    except OSError:
+        pass
     root = args.keep or Path(tempfile.mkdtemp(prefix="bench-ingest-"))
     trials = sorted((root / "raw").glob("*")) if (root / "calib.json").exists() else []
     calib = root / "calib.json"
@@ -126,13 +137,14 @@ def main() -> None:
         floors, pipes, stages, reads = [], [], [], []
         for k in range(args.repeat):  # interleaved so drift on a shared machine hits both alike
             reads.append(mcap_read_once(recording))
-            floors.append(floor_once(recording, work / f"floor{k}.zarr"))
-            seconds, timing = pipeline_once(recording, calib, work / f"pipe{k}.zarr")
+            floors.append(floor_once(recording, work / f"floor{k}.zarr", args.color_codec))
+            seconds, timing = pipeline_once(recording, calib, work / f"pipe{k}.zarr", args.color_codec)
             pipes.append(seconds)
             stages.append(timing)
         floor, pipe = min(floors), min(pipes)
         duration = args.frames / FPS
-        print(f"\ntrial: {args.frames} frames ({duration:.0f} s at 30 Hz), color 640x480, thermal 640x512")
+        print(f"\ntrial: {args.frames} frames ({duration:.0f} s at 30 Hz), color 640x480, thermal 640x512, "
+              f"color codec {codec or 'lossless'}")
         runs = {name: ", ".join(f"{x:.2f}" for x in values) for name, values in (("floor", floors), ("pipe", pipes))}
         print(f"floor (read MCAP, CRCs checked, + write arrays): {floor:6.2f} s   runs: {runs['floor']}")
         print(f"full pipeline:                                   {pipe:6.2f} s   runs: {runs['pipe']}")
@@ -145,7 +157,8 @@ def main() -> None:
         for name, value in best.items():
             print(f"  {name:34s} {value:6.2f}")
         start = time.perf_counter()
-        ingest([str(t) for t in trials], str(calib), str(work / "two.zarr"), IngestOptions(workers=2))
+        ingest([str(t) for t in trials], str(calib), str(work / "two.zarr"),
+               IngestOptions(workers=2, color_codec=codec))
         wall = time.perf_counter() - start
         per_trial = wall / len(trials)
         print(f"\n2 workers, {len(trials)} trials: {wall:.2f} s wall, {per_trial:.2f} s per {duration:.0f} s trial"

@@ -6,7 +6,8 @@ sequences. Each is run twice through the same transform code (resize 640x480 -> 
 Farneback or the cache, tensors): once reading the dataset (Zarr), once reading the same frames
 (and the same cached flow) from in-memory numpy arrays, so the difference is the storage cost.
 
-Run: ``.venv/bin/python tools/bench_loaders.py [--frames 96] [--trials 2]``
+Run: ``.venv/bin/python tools/bench_loaders.py [--frames 96] [--trials 2] [--color-codec jpeg:90]``
+(``--color-codec``: how the dataset stores color; the in-memory side holds the frames it decodes to).
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from uwlpd.loaders import FULL_SIZE, FrameDataset, LoaderParams, SequenceDataset
 from uwlpd.loaders.datasets import read_window, to_sample
 from uwlpd.loaders.flowcache import FLOW_CACHE, compute_flow, flow_cache_attrs, precompute_flow
 from uwlpd.store.examples import robot_arrays, robot_meta
+from uwlpd.store.writer import DatasetWriter
 
 
 class ArrayTrial:
@@ -96,19 +98,25 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=96, help="frames per trial (640x480)")
     parser.add_argument("--trials", type=int, default=2)
+    parser.add_argument("--color-codec", default=None, help="color codec of the dataset (default lossless)")
     args = parser.parse_args()
     torch.set_num_threads(1)
     rng = np.random.default_rng(0)
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "bench.zarr"
         memory: dict[str, ArrayTrial] = {}
-        with uwlpd.create_dataset(path, {"name": "bench"}) as writer:
+        with DatasetWriter.create(path, {"name": "bench"}, color_codec=args.color_codec) as writer:
+            written = {}
             for i in range(args.trials):
-                arrays = robot_arrays(args.frames, 480, 640, seed=i)
+                written[i] = arrays = robot_arrays(args.frames, 480, 640, seed=i)
                 writer.add_trial(robot_meta(f"t{i}", rng), arrays)
-                memory[f"t{i}"] = ArrayTrial(f"t{i}", {**arrays, FLOW_CACHE: memory_flow(arrays["color"])})
+        with uwlpd.open_dataset(path) as ds:
+            for i, arrays in written.items():
+                stored = {**arrays, "color": ds.trial(f"t{i}").color[:]} if args.color_codec else arrays
+                memory[f"t{i}"] = ArrayTrial(f"t{i}", {**stored, FLOW_CACHE: memory_flow(stored["color"])})
         precompute_flow(path, size=FULL_SIZE)
-        print(f"{args.trials} trials x {args.frames} frames 640x480 -> 400x300; DataLoader, 2 workers")
+        print(f"{args.trials} trials x {args.frames} frames 640x480 -> 400x300; DataLoader, 2 workers; color "
+              f"{args.color_codec or 'lossless'}")
         print(f"{'input':<34}{'store frames/s':>16}{'memory frames/s':>17}{'store/memory':>14}")
         cases = [("rgb frames", "rgb", None, 16, "ignore"),
                  ("gray+flow frames (on the fly)", "gray+flow", None, 16, "ignore"),

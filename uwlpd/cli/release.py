@@ -39,6 +39,13 @@ def build(dataset: str, version: str, output: str, parent: str | None, splits: t
     size = sum(f.size for f in manifest.files.values())
     click.echo(f"built {manifest.name} {manifest.version}: {len(manifest.trials)} trials, "
                f"{len(manifest.files)} files, {size / 1e6:.1f} MB -> {output}")
+    from uwlpd.release.array_bytes import bytes_per_kind, describe_bytes
+    from uwlpd.store.dataset import open_dataset
+
+    with open_dataset(dataset) as ds:
+        codec = str(ds.color_codec)
+    for line in describe_bytes(bytes_per_kind(output, manifest), codec):
+        click.echo(line)
 
 
 @release.command("verify")
