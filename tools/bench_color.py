@@ -95,11 +95,14 @@ def chunk_codec(codec: ColorCodec) -> Any:
     return ImageChunkCodec(codec.kind, codec.quality or 0, getattr(serializer, "effort", None))
 
 
-def encode_clip(codec: Any, frames: list[np.ndarray]) -> tuple[list[bytes], float]:
-    """Stored bytes of each frame and the encode seconds (one thread)."""
-    start = time.perf_counter()
-    data = [b"".join(bytes(memoryview(b)) for b in codec.encode([f[None]])[0]) for f in frames]
-    return data, time.perf_counter() - start
+def encode_clip(codec: Any, frames: list[np.ndarray], rounds: int = 3) -> tuple[list[bytes], float]:
+    """Stored bytes of each frame and the encode seconds (one thread, the best of ``rounds``)."""
+    best = float("inf")
+    for _ in range(rounds):
+        start = time.perf_counter()
+        data = [b"".join(bytes(memoryview(b)) for b in codec.encode([f[None]])[0]) for f in frames]
+        best = min(best, time.perf_counter() - start)
+    return data, best
 
 
 def decode_clip(codec: Any, data: list[bytes], like: list[np.ndarray]) -> list[np.ndarray]:
@@ -139,7 +142,9 @@ def encode_video(frames: list[np.ndarray], crf: int = 30, gop: int = 2) -> bytes
 
 
 def decode_video(path: str | io.BytesIO, first: int, count: int) -> list[np.ndarray]:
-    """Frames ``first .. first+count-1`` of a clip: seek to the keyframe at or before ``first``, decode forwards."""
+    """Frames ``first .. first+count-1`` of a clip, as LeRobot's PyAV decoding gets them: open the file, seek to
+    the keyframe at or before ``first``, and decode forwards, each decoded frame converted to RGB (LeRobot's
+    reader yields every frame from the keyframe on as an image and keeps those at the wanted times)."""
     av = av_module()
     with av.open(path) as container:
         stream = container.streams.video[0]
@@ -148,9 +153,9 @@ def decode_video(path: str | io.BytesIO, first: int, count: int) -> list[np.ndar
         container.seek(first * step, stream=stream, backward=True, any_frame=False)
         out: list[np.ndarray] = []
         for frame in container.decode(stream):
-            index = round(frame.pts / step)
-            if index >= first:
-                out.append(frame.to_ndarray(format="rgb24"))
+            image = frame.to_ndarray(format="rgb24")
+            if round(frame.pts / step) >= first:
+                out.append(image)
                 if len(out) == count:
                     break
     return out
