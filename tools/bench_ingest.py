@@ -34,6 +34,14 @@ from uwlpd.synth.robot import random_trial_params, write_robot_trial
 FPS = 30.0
 
 
+def cpu_seconds() -> float:
+    """User + system CPU seconds of this process and its finished children (the worker processes)."""
+    import resource
+
+    me, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + children.ru_utime + children.ru_stime
+
+
 def make_inputs(root: Path, frames: int) -> tuple[list[Path], Path]:
     trials = []
     for i in range(2):
@@ -135,10 +143,15 @@ def main() -> None:
     work = Path(tempfile.mkdtemp(prefix="bench-ingest-out-"))
     try:
         floors, pipes, stages, reads = [], [], [], []
+        floor_cpu, pipe_cpu = [], []
         for k in range(args.repeat):  # interleaved so drift on a shared machine hits both alike
             reads.append(mcap_read_once(recording))
+            before = cpu_seconds()
             floors.append(floor_once(recording, work / f"floor{k}.zarr", args.color_codec))
+            middle = cpu_seconds()
             seconds, timing = pipeline_once(recording, calib, work / f"pipe{k}.zarr", args.color_codec)
+            floor_cpu.append(middle - before)
+            pipe_cpu.append(cpu_seconds() - middle)
             pipes.append(seconds)
             stages.append(timing)
         floor, pipe = min(floors), min(pipes)
@@ -149,6 +162,8 @@ def main() -> None:
         print(f"floor (read MCAP, CRCs checked, + write arrays): {floor:6.2f} s   runs: {runs['floor']}")
         print(f"full pipeline:                                   {pipe:6.2f} s   runs: {runs['pipe']}")
         print(f"ratio pipeline / floor:                          {pipe / floor:6.2f}x   (target <= 1.5x)")
+        print(f"CPU seconds, best floor / best pipeline:         {min(floor_cpu):6.2f} / {min(pipe_cpu):.2f} = "
+              f"{min(pipe_cpu) / min(floor_cpu):.2f}x (less disturbed by other load than wall time)")
         checked, unchecked = min(r[0] for r in reads), min(r[1] for r in reads)
         print(f"MCAP messages, CRCs checked:                     {checked:6.2f} s   without CRCs (seeking reader): "
               f"{unchecked:.2f} s (+{checked - unchecked:.2f} s; the floor and the pipeline both check them)")
@@ -156,13 +171,15 @@ def main() -> None:
         print("\nstage times of the best pipeline run (s):")
         for name, value in best.items():
             print(f"  {name:34s} {value:6.2f}")
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), cpu_seconds()
         ingest([str(t) for t in trials], str(calib), str(work / "two.zarr"),
                IngestOptions(workers=2, color_codec=codec))
-        wall = time.perf_counter() - start
+        wall, cpu = time.perf_counter() - start, cpu_seconds() - cpu_start
         per_trial = wall / len(trials)
         print(f"\n2 workers, {len(trials)} trials: {wall:.2f} s wall, {per_trial:.2f} s per {duration:.0f} s trial"
               f" = {duration / per_trial:.2f}x real time (target >= 2x)")
+        print(f"CPU time (this process and its workers): {cpu / len(trials):.2f} s per trial; two otherwise idle "
+              f"cores would give at most {2 * duration * len(trials) / cpu:.2f}x real time")
         print(f"median floor {statistics.median(floors):.2f} s, median pipeline {statistics.median(pipes):.2f} s")
         accuracy(work / "two.zarr", trials)
     finally:

@@ -153,3 +153,18 @@ def test_one_report_type_and_one_error_root_for_both_ingests(
     with uwlpd.open_dataset(tmp_path / "both.h5") as ds:
         assert sorted(ds.trial(t).domain for t in ds.trial_ids) == ["robot", "sim"]
     assert validate_dataset(str(tmp_path / "both.h5")).ok
+
+
+def test_ingest_sim_with_a_color_codec_keeps_the_labels(renders: list[Path], tmp_path: Path) -> None:
+    out = tmp_path / "sim.zarr"
+    code, stdout, _ = run("ingest-sim", *map(str, renders), "-o", str(out), "--color-codec", "jpegxl:lossless")
+    assert code == 0 and "2 written" in stdout
+    with uwlpd.open_dataset(out) as ds:
+        assert str(ds.color_codec) == "jpegxl:lossless"
+        trial = ds.trial(renders[0].name)
+        np.testing.assert_array_equal(trial.color[5], cv2.imread(str(renders[0] / "data0005.png"))[..., ::-1])
+        for name, expected in _expected(renders[0], 5).items():
+            np.testing.assert_array_equal(trial[name][5], expected.astype(np.uint8), err_msg=name)
+        assert trial.meta.provenance is not None and trial.meta.provenance.color_codec == "jpegxl:lossless"
+    code, _, stderr = run("ingest-sim", str(renders[0]), "-o", str(tmp_path / "x.zarr"), "--color-codec", "gif")
+    assert code == 1 and "unknown kind 'gif'" in stderr and not (tmp_path / "x.zarr").exists()

@@ -193,3 +193,30 @@ def test_convert_re_encodes_color_and_copies_the_rest(tmp_path: Path) -> None:
                                        "--color-codec", "jpeg"])
     assert refused.exit_code == 1 and "HDF5 datasets store color losslessly only" in refused.stderr
     assert not (tmp_path / "d.h5").exists()
+
+
+def test_convert_keeps_lossy_frames_as_stored(tmp_path: Path) -> None:
+    """Converting with the source's own lossy codec copies its JPEG frames, never decodes and encodes them again."""
+    _, color_dir = write(tmp_path / "a.zarr", "jpeg:90")
+    convert_dataset(tmp_path / "a.zarr", tmp_path / "b.zarr")
+    copied = tmp_path / "b.zarr" / "trials" / "r0" / "color"
+    shards = sorted(p.relative_to(color_dir) for p in (color_dir / "c").rglob("*") if p.is_file())
+    assert len(shards) == 2
+    for rel in shards:
+        assert (copied / rel).read_bytes() == (color_dir / rel).read_bytes()
+    assert validate_dataset(str(tmp_path / "b.zarr")).ok
+    convert_dataset(tmp_path / "a.zarr", tmp_path / "c.zarr", color_codec="jpeg:95")  # another codec: encoded
+    with uwlpd.open_dataset(tmp_path / "a.zarr") as a, uwlpd.open_dataset(tmp_path / "c.zarr") as c:
+        assert str(c.color_codec) == "jpeg:95"
+        assert not np.array_equal(a.trial("r0").color[:], c.trial("r0").color[:])
+
+
+def test_convert_refuses_a_damaged_lossy_shard(tmp_path: Path) -> None:
+    _, color_dir = write(tmp_path / "a.zarr", "jpeg:90")
+    shard = color_dir / "c" / "1" / "0" / "0" / "0"
+    data = bytearray(shard.read_bytes())
+    data[10] ^= 0x01
+    shard.write_bytes(bytes(data))
+    with pytest.raises(UwlpdError, match=r"shard .*c/1/0/0/0 is damaged"):
+        convert_dataset(tmp_path / "a.zarr", tmp_path / "b.zarr")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.zarr"]

@@ -2,7 +2,9 @@
 
 Every array is copied unchanged except color when ``color_codec`` names another codec than the
 source's: then the decoded source frames are encoded with it (``uwlpd convert SRC DST --color-codec
-jpeg:95``). Labels, depth and thermal are always copied as they are.
+jpeg:95``). Lossy color kept in its codec is copied shard by shard, not encoded again
+(:meth:`uwlpd.store.zarr_backend.ShardedArrayWriter.copy_stored`). Labels, depth and thermal are
+always copied as they are.
 """
 
 from __future__ import annotations

@@ -372,6 +372,8 @@ class DatasetWriter:
                 target = writer.create_array(
                     spec, shape, {**spec.default_attrs(), **extra_attrs.get(array_name, {})}
                 )
+                if spec.image_codec is not None and spec.image_codec.lossy and _copy_stored(source, target):
+                    continue  # the same lossy frames, not decoded and encoded again
                 _copy_blocks(source, target, shape)
             if before_commit is not None:
                 before_commit()
@@ -421,6 +423,12 @@ def check_store_codec(codec: ColorCodec) -> None:
         raise ColorCodecError(
             f"color codec {codec}: video is measured by tools/bench_color.py as the point of comparison, not "
             "stored in datasets (a random frame decodes ~3x slower than jpeg); use jpeg[:Q] or jpegxl[:lossless|Q]")
+
+
+def _copy_stored(source: Any, target: Any) -> bool:
+    """Copy a lossy color array's stored bytes when the source stores them exactly as the target will."""
+    copy = getattr(target, "copy_stored", None)
+    return bool(copy(source)) if copy is not None else False
 
 
 def _copy_blocks(source: Any, target: Any, shape: tuple[int, ...]) -> None:

@@ -132,6 +132,11 @@ class ZarrArray:
         return self._array
 
     @property
+    def layout(self) -> ShardLayout | None:
+        """How the frames are stored, for the direct path (``None``: zarr reads them)."""
+        return self._layout
+
+    @property
     def direct(self) -> bool:
         """Whether frame reads bypass zarr (local sharded array of a supported layout)."""
         return self._layout is not None

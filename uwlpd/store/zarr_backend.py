@@ -44,7 +44,7 @@ from uwlpd.store.layout import (
     Codec,
 )
 from uwlpd.store.zarr_array import ZarrArray
-from uwlpd.store.zarr_direct import ShardLayout, shard_layout, write_shard
+from uwlpd.store.zarr_direct import ShardLayout, copy_shard, shard_layout, write_shard
 
 numcodecs.blosc.use_threads = False
 
@@ -164,6 +164,25 @@ class ShardedArrayWriter:
                 sums[rel] = result
 
         self._pool.submit(task)
+
+    def copy_stored(self, source: Any) -> bool:
+        """Copy ``source``'s shard files byte for byte when it is a local sharded array stored exactly as this
+        one (same shape, dtype, chunks and codecs): a lossy color array converted with its own codec, which
+        decoding and encoding again would degrade. Returns whether it did (the copies run on the pool)."""
+        layout = getattr(source, "layout", None)
+        if not isinstance(layout, ShardLayout) or not _same_storage(source.zarr_array, self._array):
+            return False
+        target, sums = self._layout, self._sums
+        for shard in range(layout.num_shards):
+            rel = f"{self._name}/{target.chunk_key(shard)}"
+
+            def task(shard: int = shard, rel: str = rel) -> None:
+                result = copy_shard(layout, target, shard)
+                if result is not None:
+                    sums[rel] = result
+
+            self._pool.submit(task)
+        return True
 
     def _whole_shard(self, key: Any, value: Any) -> int | None:
         if not isinstance(key, slice) or key.step not in (None, 1) or not isinstance(value, np.ndarray):
@@ -458,6 +477,13 @@ class ZarrBackend(Backend):
                 fs.rm(target, recursive=True)
         else:
             shutil.rmtree(os.path.join(self.root_dir, path), ignore_errors=True)
+
+
+def _same_storage(a: zarr.Array[Any], b: zarr.Array[Any]) -> bool:
+    """Whether two arrays store their chunks identically (shape, dtype, chunk grid and key, fill, codecs)."""
+    keys = ("shape", "data_type", "chunk_grid", "chunk_key_encoding", "fill_value", "codecs")
+    da, db = a.metadata.to_dict(), b.metadata.to_dict()
+    return all(da.get(k) == db.get(k) for k in keys)
 
 
 def _link_or_copy(source: str, target: str) -> None:

@@ -425,6 +425,34 @@ def write_shard(layout: ShardLayout, shard: int, block: np.ndarray) -> tuple[int
     return buffers_checksum(views)
 
 
+def copy_shard(source: ShardLayout, target: ShardLayout, shard: int) -> tuple[int, int] | None:
+    """Copy shard number ``shard`` of ``source`` byte for byte into ``target`` (same shapes and codecs).
+
+    The source file is checked against its commit record first. Returns ``(size, checksum)`` of the
+    file written, or ``None`` when the source has no such file (all fill value).
+
+    Raises:
+        CorruptDataError: the source file differs from its commit record.
+    """
+    path = source.shard_path(shard)
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except FileNotFoundError:
+        if shard in source.committed:
+            raise _corrupt(path, "the file is missing, but the trial was committed with it") from None
+        return None
+    try:
+        verify_committed(source, shard, fd, path)
+        data = os.pread(fd, os.fstat(fd).st_size, 0)
+    finally:
+        os.close(fd)
+    out = target.shard_path(shard)
+    os.makedirs(os.path.dirname(out), exist_ok=True)
+    with open(out, "wb") as fh:
+        fh.write(data)
+    return buffers_checksum([data])
+
+
 def _write_all(fd: int, views: list[memoryview]) -> None:
     while views:
         written = os.writev(fd, views[:_IOV_MAX])
