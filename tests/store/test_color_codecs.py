@@ -220,3 +220,24 @@ def test_convert_refuses_a_damaged_lossy_shard(tmp_path: Path) -> None:
     with pytest.raises(UwlpdError, match=r"shard .*c/1/0/0/0 is damaged"):
         convert_dataset(tmp_path / "a.zarr", tmp_path / "b.zarr")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.zarr"]
+
+
+def test_the_declared_entry_points_let_plain_zarr_decode_without_any_import(tmp_path: Path) -> None:
+    """pyproject's ``zarr.codecs`` entry points, installed as an installed uwlpd would have them, load the codecs."""
+    import tomllib
+
+    declared = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["entry-points"]["zarr.codecs"]
+    assert set(declared) == {"uwlpd.jpeg", "uwlpd.jpegxl"}
+    site = tmp_path / "site" / "uwlpd_entry_points-0.dist-info"
+    site.mkdir(parents=True)
+    (site / "METADATA").write_text("Metadata-Version: 2.1\nName: uwlpd-entry-points\nVersion: 0\n")
+    (site / "entry_points.txt").write_text("[zarr.codecs]\n" + "".join(f"{k} = {v}\n" for k, v in declared.items()))
+    _, color_dir = write(tmp_path / "ds.zarr", "jpeg:90")
+    out = tmp_path / "frame.npy"
+    code = ("import sys, numpy, zarr; "
+            f"numpy.save({str(out)!r}, zarr.open_array({str(color_dir)!r}, mode='r')[3]); "
+            "assert 'uwlpd.store.color_codecs' in sys.modules")  # loaded by zarr, through the entry point
+    env = {"PYTHONPATH": f"{tmp_path / 'site'}:{REPO}"}
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=tmp_path, env=env)
+    with uwlpd.open_dataset(tmp_path / "ds.zarr") as ds:
+        np.testing.assert_array_equal(np.load(out), ds.trial("r0").color[3])
