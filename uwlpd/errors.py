@@ -21,6 +21,22 @@ class UwlpdWarning(UserWarning):
 # --- metadata ---------------------------------------------------------------------------
 
 
+class ParamsError(UwlpdError, ValueError):
+    """Parameters of a step (``*Params``: training, ground truth, synth, calibration, ...) are invalid.
+
+    The message names every bad field and what is wrong with it.
+
+    Attributes:
+        what: whose parameters (``"training parameters"``).
+        problems: (field, what is wrong) per problem; the field is dotted for nested values and
+            empty for a problem of the whole (a check across fields).
+    """
+
+    def __init__(self, message: str, what: str = "parameters", problems: tuple[tuple[str, str], ...] = ()) -> None:
+        super().__init__(message)
+        self.what, self.problems = what, problems
+
+
 class MetadataError(UwlpdError, ValueError):
     """Metadata (TrialMeta, DatasetInfo, ...) failed validation."""
 
@@ -65,6 +81,11 @@ class CorruptDataError(LayoutError):
 class ColorCodecError(UwlpdError, ValueError):
     """A color codec spec is malformed (``--color-codec``), or the dataset cannot hold it: a
     lossy codec for HDF5, a codec other than the one the dataset was created with."""
+
+
+class ReadThreadsError(UwlpdError, ValueError):
+    """The number of threads asked for reading (``UWLPD_READ_THREADS``, ``set_read_threads``)
+    is not a positive integer."""
 
 
 class TrialNotFoundError(UwlpdError, KeyError):
@@ -187,6 +208,13 @@ def require(module: str, extra: str) -> object:
         raise MissingDependencyError(
             f"{module!r} is needed for this; install it with: pip install 'uwlpd[{extra}]'"
         ) from exc
+
+
+# --- exports ------------------------------------------------------------------------------
+
+
+class ExportError(UwlpdError, ValueError):
+    """An export (e.g. ``uwlpd export rerun``) was asked for something it cannot write."""
 
 
 # --- synthetic data ---------------------------------------------------------------------
@@ -352,6 +380,10 @@ class CalibrationError(UwlpdError, ValueError):
     report: Any = None
 
 
+class UnlockedDatasetWarning(UwlpdWarning):
+    """A writer goes on without the dataset's lock: its store offers no conditional create."""
+
+
 class CalibrationWarning(UwlpdWarning):
     """A calibration was computed but something about it is weak (a lens from few or alike views)."""
 
@@ -377,6 +409,20 @@ class IngestError(UwlpdError, RuntimeError):
 
 class TrainingError(UwlpdError, ValueError):
     """A training run cannot start or go on: bad parameters, or nothing to train on."""
+
+
+class TrainingInterrupted(UwlpdError, RuntimeError):
+    """SIGINT or SIGTERM stopped a training run; a checkpoint of the last finished step was written.
+
+    Attributes:
+        step: steps done (the checkpoint's step).
+        checkpoint: path of that checkpoint.
+        signal_name: ``SIGINT`` or ``SIGTERM``.
+    """
+
+    def __init__(self, message: str, *, step: int, checkpoint: str, signal_name: str) -> None:
+        super().__init__(message)
+        self.step, self.checkpoint, self.signal_name = step, checkpoint, signal_name
 
 
 class RunDirError(TrainingError):

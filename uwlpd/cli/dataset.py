@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import json
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 import click
-from tqdm import tqdm
 
-from uwlpd.cli.common import UserError, handle_errors
+from uwlpd.cli.common import UserError, handle_errors, progress_bar
+from uwlpd.errors import DatasetExistsError
+from uwlpd.store.catalog import Catalog
 from uwlpd.store.convert import convert_dataset
 from uwlpd.store.dataset import Dataset, open_dataset
 from uwlpd.store.validate import validate_dataset
@@ -39,33 +41,74 @@ def describe(ds: Dataset) -> str:
     return "\n".join(lines)
 
 
+def describe_json(ds: Dataset) -> dict[str, Any]:
+    """What ``uwlpd info --json`` prints (the shape is in docs/cli.md)."""
+    info = ds.info
+    return {
+        "name": info.name, "version": info.version, "description": info.description, "license": info.license,
+        "url": ds.url, "format": ds.format, "format_version": ".".join(map(str, ds.format_version)),
+        "trials": len(ds.trial_ids), "calibrations": len(ds.calibration_ids),
+        "trial_ids": list(ds.trial_ids), "calibration_ids": list(ds.calibration_ids), "counts": ds.counts(),
+    }
+
+
 @click.command("info")
 @click.argument("dataset")
+@click.option("--json", "as_json", is_flag=True, help="Print a JSON object (docs/cli.md) instead of text.")
 @handle_errors
-def info(dataset: str) -> None:
+def info(dataset: str, as_json: bool) -> None:
     """Show what DATASET holds: its info and trial counts by variable."""
     with open_dataset(dataset) as ds:
-        click.echo(describe(ds))
+        click.echo(json.dumps(describe_json(ds), indent=2) if as_json else describe(ds))
 
 
 @click.command("query")
 @click.argument("dataset")
 @click.argument("expression")
-@click.option("--format", "fmt", type=click.Choice(["table", "ids", "json"]), default="table",
-              show_default=True, help="Output: an aligned table, one id per line, or JSON rows.")
+@click.option("--format", "fmt", type=click.Choice(["table", "ids", "json", "csv", "parquet"]), default="table",
+              show_default=True,
+              help="Output: an aligned table, one id per line, JSON rows, CSV, or Parquet (parquet needs -o).")
+@click.option("--json", "as_json", is_flag=True, help="The same as --format json.")
+@click.option("-o", "--output", default=None, type=click.Path(dir_okay=False),
+              help="Write to this file instead of standard output (required for --format parquet).")
 @handle_errors
-def query(dataset: str, expression: str, fmt: str) -> None:
-    """Print the trials of DATASET that match EXPRESSION, e.g. 'source == "mug" and fill >= 60'."""
+def query(dataset: str, expression: str, fmt: str, as_json: bool, output: str | None) -> None:
+    """Print the trials of DATASET that match EXPRESSION, e.g. 'source == "mug" and fill >= 60'.
+
+    CSV and Parquet have one column per catalog field, typed as docs/query.md says, and one row
+    per matching trial; --format json prints a JSON array of the matching rows (docs/cli.md).
+    """
+    fmt = "json" if as_json else fmt
+    if fmt == "parquet" and output is None:
+        raise UserError("--format parquet writes a binary file: give it with -o FILE")
     with open_dataset(dataset) as ds:
-        rows = ds.catalog.select(expression)
+        selected = ds.catalog.subset(expression)
+    if fmt == "parquet":
+        assert output is not None
+        selected.to_parquet(output)
+        click.echo(f"wrote {len(selected)} trial{'s' if len(selected) != 1 else ''} to {output}", err=True)
+        return
+    _emit(_query_text(selected, fmt), output)
+
+
+def _query_text(selected: Catalog, fmt: str) -> str:
     if fmt == "ids":
-        for row in rows:
-            click.echo(row["trial_id"])
-    elif fmt == "json":
-        click.echo(json.dumps(rows, indent=2))
-    else:
-        click.echo(_table(rows))
-        click.echo(f"({len(rows)} trial{'s' if len(rows) != 1 else ''})")
+        return "\n".join(selected.ids)
+    if fmt == "json":
+        return json.dumps(selected.rows, indent=2)
+    if fmt == "csv":
+        return selected.to_csv().rstrip("\n")
+    rows = selected.rows
+    return f"{_table(rows)}\n({len(rows)} trial{'s' if len(rows) != 1 else ''})"
+
+
+def _emit(text: str, output: str | None) -> None:
+    if output is None:
+        if text:
+            click.echo(text)
+        return
+    with open(output, "w", encoding="utf-8", newline="") as f:
+        f.write(text + "\n" if text else "")
 
 
 def _table(rows: Sequence[Mapping[str, object]]) -> str:
@@ -80,10 +123,19 @@ def _table(rows: Sequence[Mapping[str, object]]) -> str:
 @click.command("validate")
 @click.argument("dataset")
 @click.option("--deep", is_flag=True, help="Also read and check every chunk of every array.")
+@click.option("--json", "as_json", is_flag=True,
+              help="Print the report as a JSON object (docs/cli.md); the exit code is the same.")
 @handle_errors
-def validate(dataset: str, deep: bool) -> None:
+def validate(dataset: str, deep: bool, as_json: bool) -> None:
     """Check DATASET's layout, dtypes, shapes, attributes and committed files; exit 1 listing the problems."""
     report = validate_dataset(dataset, deep=deep)
+    if as_json:
+        click.echo(json.dumps({"dataset": dataset, "valid": report.ok, "deep": deep, "trials": report.trials,
+                               "calibrations": report.calibrations, "unrecorded": report.unrecorded,
+                               "problems": report.problems, "warnings": report.warnings}, indent=2))
+        if not report.ok:
+            click.get_current_context().exit(1)
+        return
     for warning in report.warnings:
         click.echo(f"warning: {warning}", err=True)
     if not report.ok:
@@ -103,17 +155,24 @@ def validate(dataset: str, deep: bool) -> None:
                    "stores it; lossless for HDF5). Everything else is copied unchanged.")
 @click.option("--wait", "wait_s", type=click.FloatRange(min=0), default=0.0, show_default=True, metavar="SECONDS",
               help="Wait up to SECONDS for another writer of the dataset to finish (default: fail at once).")
+@click.option("--overwrite", is_flag=True,
+              help="Replace a local dataset at DESTINATION, once the new one is complete (never anything else).")
 @handle_errors
-def convert(source: str, destination: str, fmt: str | None, color_codec: str | None, wait_s: float) -> None:
+def convert(source: str, destination: str, fmt: str | None, color_codec: str | None, wait_s: float,
+            overwrite: bool) -> None:
     """Copy SOURCE into a new dataset DESTINATION (another format, or color re-encoded)."""
     from uwlpd.meta.color_codec import parse_color_codec
 
     codec = None if color_codec is None else parse_color_codec(color_codec)
     with open_dataset(source) as ds:
         total = len(ds.trial_ids)
-    with tqdm(total=total, desc="convert", unit="trial", disable=None) as bar:
-        count = convert_dataset(source, destination, format=fmt, progress=lambda _tid: bar.update(),
-                                 wait_s=wait_s, color_codec=codec)
+    with progress_bar(total=total, desc="convert", unit="trial") as bar:
+        try:
+            count = convert_dataset(source, destination, format=fmt, progress=lambda _tid: bar.update(),
+                                     wait_s=wait_s, overwrite=overwrite, color_codec=codec)
+        except DatasetExistsError as exc:
+            hint = "" if overwrite else "; pass --overwrite to replace it"
+            raise UserError(f"{exc}{hint}") from exc
     suffix = "" if codec is None else f", color as {codec}"
     click.echo(f"converted {count} trials: {source} -> {destination}{suffix}")
 

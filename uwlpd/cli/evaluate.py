@@ -5,10 +5,8 @@ from __future__ import annotations
 import math
 
 import click
-from pydantic import ValidationError
-from tqdm import tqdm
 
-from uwlpd.cli.common import UserError, handle_errors
+from uwlpd.cli.common import UserError, handle_errors, progress_bar
 from uwlpd.cli.sim import parse_size
 
 
@@ -40,21 +38,17 @@ def evaluate(source: str, dataset: str, output: str, query: str | None, split: s
              trials: tuple[str, ...], slack: str, size: str | None, step: int | None, device: str) -> None:
     """Evaluate SOURCE (a run directory, or `baseline`) on DATASET."""
     from uwlpd.loaders.selection import select_trials
-    from uwlpd.meta.base import format_validation_error
     from uwlpd.store.dataset import open_dataset
     from uwlpd.training.config import DataSelection
     from uwlpd.training.runner import EvalParams, write_evaluation
     from uwlpd.training.runner import evaluate as run
 
-    try:
-        params = EvalParams(slacks_px=parse_slacks(slack), size=parse_size(size) if size else None, step=step,
-                            device=device)
-    except ValidationError as exc:
-        raise UserError(format_validation_error(exc, "evaluation parameters")) from None
+    params = EvalParams(slacks_px=parse_slacks(slack), size=parse_size(size) if size else None, step=step,
+                        device=device)
     data = DataSelection(dataset=dataset, query=query, split=split, trials=trials or None)
     with open_dataset(dataset) as ds:
         total = len(select_trials(ds, data.trials, query, split))
-    with tqdm(total=total, desc="evaluate", unit="trial", disable=None) as bar:
+    with progress_bar(total=total, desc="evaluate", unit="trial") as bar:
         result = run(source, data, params, progress=lambda _t: bar.update())
     paths = write_evaluation(result, output)
     click.echo(f"{result.predictor} on {len(result.trial_ids)} trial(s), {result.frames} frames at "

@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import click
-from tqdm import tqdm
 
-from uwlpd.cli.common import UserError, handle_errors
+from uwlpd.cli.common import UserError, handle_errors, progress_bar
 from uwlpd.errors import IngestError
 from uwlpd.recordings.compressed import DEFAULT_MAX_IMAGE_PIXELS
 
@@ -55,7 +54,7 @@ def ingest(recordings: tuple[str, ...], calibration: str, output: str, fmt: str 
                             thermal_radiometry=None if radiometry is None else parse_radiometry(radiometry),
                             max_image_pixels=max_image_pixels,
                             color_codec=None if color_codec is None else parse_color_codec(color_codec))
-    with tqdm(total=len(recordings), desc="ingest", unit="trial", disable=None) as bar:
+    with progress_bar(total=len(recordings), desc="ingest", unit="trial") as bar:
         try:
             report = run(recordings, calibration, output, options, progress=lambda _o: bar.update())
         except IngestError as exc:

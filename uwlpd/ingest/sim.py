@@ -32,16 +32,17 @@ import re
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import cv2
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import ConfigDict, Field
 
 from uwlpd import __version__
 from uwlpd.errors import ShapeError, SimIngestError, SynthError
 from uwlpd.ingest.batch import IngestOptions, Progress, ingest_sources
 from uwlpd.ingest.sources import ConvertedTrial, IngestReport
+from uwlpd.meta.base import ParamsModel
 from uwlpd.meta.color_codec import parse_color_codec
 from uwlpd.meta.dataset import DatasetInfo
 from uwlpd.meta.trial import InputDigest, Provenance, Quality, SimTrialMeta, SimVariables
@@ -58,7 +59,7 @@ LIP_COLUMNS = ("x_px", "y_px", "x_m", "y_m", "z_m")
 _FRAME_RE = re.compile(r"^(data|ground_truth)(\d+)\.png$")
 
 
-class SimIngestParams(BaseModel):
+class SimIngestParams(ParamsModel):
     """Options of :func:`ingest_sim` (the ``uwlpd ingest-sim`` flags).
 
     Attributes:
@@ -74,6 +75,7 @@ class SimIngestParams(BaseModel):
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
+    what: ClassVar[str] = "simulated ingest parameters"
 
     fps: float = Field(30.0, gt=0)
     start_ns: int = Field(0, ge=0)

@@ -9,6 +9,7 @@ always copied as they are.
 
 from __future__ import annotations
 
+import logging
 import os
 import shutil
 import uuid
@@ -16,7 +17,13 @@ from collections.abc import Callable
 
 import fsspec
 
-from uwlpd.errors import DatasetExistsError, UwlpdError
+from uwlpd.errors import (
+    DatasetExistsError,
+    DatasetNotFoundError,
+    NotADatasetError,
+    UnsupportedBackendError,
+    UwlpdError,
+)
 from uwlpd.meta.color_codec import LOSSLESS, ColorCodec, parse_color_codec
 from uwlpd.meta.version import FORMAT_VERSION
 from uwlpd.store import layout
@@ -25,6 +32,12 @@ from uwlpd.store.dataset import Dataset, open_dataset
 from uwlpd.store.lock import acquire_lock
 from uwlpd.store.opening import check_color_codec, read_color_codec
 from uwlpd.store.writer import DatasetWriter
+
+logger = logging.getLogger(__name__)
+
+REPLACED_INFIX = ".replaced-"
+"""``.<name>.replaced-<hex>`` beside a Zarr dataset: the old dataset while ``convert --overwrite``
+renames the new one into place (removed right after; left whole if the convert is killed between)."""
 
 
 def copy_trials(
@@ -55,7 +68,7 @@ def copy_trials(
 def convert_dataset(
     source: str | os.PathLike[str], destination: str | os.PathLike[str], *,
     format: str | None = None, progress: Callable[[str], None] | None = None, wait_s: float = 0.0,
-    color_codec: ColorCodec | str | None = None,
+    overwrite: bool = False, color_codec: ColorCodec | str | None = None,
 ) -> int:
     """Copy a dataset into a new one, arrays and attributes unchanged (color re-encoded on request).
 
@@ -65,12 +78,20 @@ def convert_dataset(
     interrupted convert leaves nothing at ``destination``; its leftovers are removed by the next
     writer of ``destination`` (a rerun), and reported by ``uwlpd validate``.
 
+    With ``overwrite``, an existing dataset at a local ``destination`` is replaced only once the
+    new one is complete: HDF5 by renaming the finished temporary file over it; Zarr by renaming
+    the old directory aside (``.<name>.replaced-<hex>``), the finished stage into place, then
+    removing the old one (a convert killed between the two renames leaves the old dataset whole
+    under that hidden name, to be renamed back by hand). Anything at ``destination`` that is not
+    a uwlpd dataset is never replaced.
+
     Args:
         source: dataset to read.
-        destination: the new dataset; must not exist. Its format comes from ``format`` or the
-            suffix (``.h5``/``.hdf5`` -> HDF5, anything else Zarr).
+        destination: the new dataset; must not exist unless ``overwrite``. Its format comes from
+            ``format`` or the suffix (``.h5``/``.hdf5`` -> HDF5, anything else Zarr).
         progress: called with each trial id after it is written.
         wait_s: how long to wait for another writer of ``destination``, s.
+        overwrite: replace a dataset at ``destination`` (local only), as above.
         color_codec: how ``destination`` stores color (``"jpeg:95"``). Default: as the source does,
             for a Zarr destination; lossless for HDF5, which holds only lossless color (the source's
             decoded pixels, exactly).
@@ -79,7 +100,8 @@ def convert_dataset(
         The number of trials copied. On failure nothing is left at ``destination``.
 
     Raises:
-        DatasetExistsError: ``destination`` exists. DatasetLockedError: another writer has it.
+        DatasetExistsError: ``destination`` exists (without ``overwrite``, or it is not a uwlpd
+            dataset, or it is remote). DatasetLockedError: another writer has it.
         ColorCodecError: ``color_codec`` is malformed, or lossy for an HDF5 destination.
     """
     source, destination = os.fspath(source), os.fspath(destination)
@@ -89,13 +111,16 @@ def convert_dataset(
     if color_codec is not None:
         check_color_codec(parse_color_codec(color_codec), kind, destination)
     with acquire_lock(destination, wait_s=wait_s), open_dataset(source) as src:
-        if backend_class(kind).exists(destination):
-            raise DatasetExistsError(f"{destination} already exists; convert writes a new dataset")
+        replace = backend_class(kind).exists(destination)
+        if replace:
+            _check_replaceable(source, destination, overwrite)
         codec = parse_color_codec(color_codec) if color_codec is not None else \
             read_color_codec(src.backend) if kind == "zarr" else LOSSLESS
+        logger.info("convert %s -> %s (%s, %d trials, color %s%s)", source, destination, kind, len(src.trial_ids),
+                    codec, ", replacing the existing dataset" if replace else "")
         if kind == "zarr" and not is_remote(destination):
-            return _convert_staged(src, local_path(destination), progress, codec)
-        writer = DatasetWriter.create(destination, src.info, format=kind, color_codec=codec)
+            return _convert_staged(src, local_path(destination), progress, replace, codec)
+        writer = DatasetWriter.create(destination, src.info, format=kind, overwrite=replace, color_codec=codec)
         try:
             with writer:
                 writer.backend.set_root_attrs(_root_attrs(src, codec))
@@ -117,15 +142,50 @@ def _root_attrs(src: Dataset, codec: ColorCodec) -> dict[str, object]:
     return attrs
 
 
-def _convert_staged(src: Dataset, destination: str, progress: Callable[[str], None] | None,
+def _check_replaceable(source: str, destination: str, overwrite: bool) -> None:
+    """Raise unless ``destination`` may be replaced: asked for, local, a uwlpd dataset, not holding ``source``."""
+    if not overwrite:
+        raise DatasetExistsError(f"{destination} already exists; convert writes a new dataset")
+    if is_remote(destination):
+        raise DatasetExistsError(f"{destination} already exists and is remote: convert replaces only local "
+                                 "datasets; remove it first")
+    inside = os.path.commonpath([os.path.abspath(source), os.path.abspath(destination)])
+    if inside == os.path.abspath(destination):
+        raise DatasetExistsError(f"{destination} holds the source {source}; it is not replaced")
+    try:
+        open_dataset(destination).close()
+    except (NotADatasetError, UnsupportedBackendError, DatasetNotFoundError) as exc:
+        raise DatasetExistsError(f"{destination} exists and is not a uwlpd dataset ({exc}); "
+                                 "it is not replaced") from None
+    except UwlpdError:
+        pass  # a damaged or newer dataset: still a dataset, and replacing it is what was asked
+
+
+def _convert_staged(src: Dataset, destination: str, progress: Callable[[str], None] | None, replace: bool,
                     codec: ColorCodec) -> int:
     stage = layout.sibling(destination, layout.PARTIAL_PREFIX, uuid.uuid4().hex[:12])
     try:
         with DatasetWriter.create(stage, src.info, format="zarr", color_codec=codec) as writer:
             writer.backend.set_root_attrs(_root_attrs(src, codec))
             count = copy_trials(src, writer, progress=progress)
-        os.rename(stage, destination)
+        if replace:
+            _swap_into_place(stage, destination)
+        else:
+            os.rename(stage, destination)
     except BaseException:
         shutil.rmtree(stage, ignore_errors=True)
         raise
     return count
+
+
+def _swap_into_place(stage: str, destination: str) -> None:
+    """Rename the old dataset aside, the complete ``stage`` into place, then remove the old one."""
+    old = layout.sibling(destination, REPLACED_INFIX, uuid.uuid4().hex[:12])
+    os.rename(destination, old)
+    try:
+        os.rename(stage, destination)
+    except BaseException:
+        os.rename(old, destination)
+        raise
+    logger.debug("replaced %s; removing the old dataset (%s)", destination, old)
+    shutil.rmtree(old, ignore_errors=True)
