@@ -47,9 +47,10 @@ def test_info_json(ds: Path) -> None:
     assert result.exit_code == 0
     got = json.loads(result.stdout)
     assert set(got) == {"name", "version", "description", "license", "url", "format", "format_version", "trials",
-                        "calibrations", "trial_ids", "calibration_ids", "counts"}
+                        "calibrations", "trial_ids", "calibration_ids", "counts", "color_codec"}
+    assert got["color_codec"] == "lossless"
     assert (got["name"], got["version"], got["format"], got["url"]) == ("test", "1.2.3", "zarr", str(ds))
-    assert got["format_version"] == uwlpd.FORMAT_VERSION == "1.3"
+    assert got["format_version"] == uwlpd.FORMAT_VERSION == "1.4"
     assert got["trials"] == 3 and got["trial_ids"] == ["r0", "r1", "s0"] and got["calibrations"] == 0
     assert got["counts"]["robot"]["source"] == {"cup": 1, "mug": 1}
     assert got["counts"]["robot"]["fill"] == {"60": 1, "90": 1}  # JSON keys are strings

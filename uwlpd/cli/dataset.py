@@ -47,6 +47,7 @@ def describe_json(ds: Dataset) -> dict[str, Any]:
     return {
         "name": info.name, "version": info.version, "description": info.description, "license": info.license,
         "url": ds.url, "format": ds.format, "format_version": ".".join(map(str, ds.format_version)),
+        "color_codec": str(ds.color_codec),
         "trials": len(ds.trial_ids), "calibrations": len(ds.calibration_ids),
         "trial_ids": list(ds.trial_ids), "calibration_ids": list(ds.calibration_ids), "counts": ds.counts(),
     }

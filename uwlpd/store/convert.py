@@ -116,8 +116,9 @@ def convert_dataset(
             _check_replaceable(source, destination, overwrite)
         codec = parse_color_codec(color_codec) if color_codec is not None else \
             read_color_codec(src.backend) if kind == "zarr" else LOSSLESS
-        logger.info("convert %s -> %s (%s, %d trials, color %s%s)", source, destination, kind, len(src.trial_ids),
-                    codec, ", replacing the existing dataset" if replace else "")
+        logger.info("convert %s -> %s (%s, %d trials%s%s)", source, destination, kind, len(src.trial_ids),
+                    "" if codec.kind == "lossless" else f", color as {codec}",
+                    ", replacing the existing dataset" if replace else "")
         if kind == "zarr" and not is_remote(destination):
             return _convert_staged(src, local_path(destination), progress, replace, codec)
         writer = DatasetWriter.create(destination, src.info, format=kind, overwrite=replace, color_codec=codec)

@@ -338,7 +338,7 @@ def copy_shard(source: ShardLayout, target: ShardLayout, shard: int) -> tuple[in
         fd = os.open(path, os.O_RDONLY)
     except FileNotFoundError:
         if shard in source.committed:
-            raise _corrupt(path, "the file is missing, but the trial was committed with it") from None
+            raise corrupt(path, "the file is missing, but the trial was committed with it") from None
         return None
     try:
         verify_committed(source, shard, fd, path)
