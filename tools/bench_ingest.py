@@ -4,7 +4,10 @@ Compared with the floor measured in the same run: reading the same MCAP and writ
 arrays with the same codecs, no ground truth. Then the aggregate rate of ``uwlpd ingest`` with
 2 worker processes on two such trials.
 
-    .venv/bin/python tools/bench_ingest.py [--frames 450] [--keep DIR]
+    .venv/bin/python tools/bench_ingest.py [--frames 450] [--keep DIR] [--color-codec jpeg:90]
+
+``--color-codec`` stores color with that codec in the floor, the pipeline and the 2-worker run
+alike, so the floor is the cost of reading the MCAP and encoding the arrays with that codec.
 """
 
 from __future__ import annotations
@@ -21,13 +24,22 @@ import numpy as np
 from uwlpd.calib.calibrate import calibrate_path, save_calibration
 from uwlpd.ingest.batch import IngestOptions, ingest
 from uwlpd.ingest.trial import convert_recording
+from uwlpd.meta.color_codec import parse_color_codec
 from uwlpd.recordings import open_recording
-from uwlpd.store.dataset import create_dataset
 from uwlpd.store.examples import robot_meta
+from uwlpd.store.writer import DatasetWriter
 from uwlpd.synth.calibration import BoardRecordingParams, write_calibration_recording
 from uwlpd.synth.robot import random_trial_params, write_robot_trial
 
 FPS = 30.0
+
+
+def cpu_seconds() -> float:
+    """User + system CPU seconds of this process and its finished children (the worker processes)."""
+    import resource
+
+    me, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + children.ru_utime + children.ru_stime
 
 
 def make_inputs(root: Path, frames: int) -> tuple[list[Path], Path]:
@@ -43,7 +55,7 @@ def make_inputs(root: Path, frames: int) -> tuple[list[Path], Path]:
     return trials, calib
 
 
-def floor_once(recording: Path, out: Path) -> float:
+def floor_once(recording: Path, out: Path, codec: str | None = None) -> float:
     start = time.perf_counter()
     rec = open_recording(recording)
     n = min(len(rec.color), len(rec.depth), len(rec.thermal))
@@ -52,7 +64,7 @@ def floor_once(recording: Path, out: Path) -> float:
         "thermal": rec.thermal.frames[:n], "labels/liquid": np.zeros(rec.depth.frames[:n].shape, np.uint8),
         "labels/valid": np.ones(rec.depth.frames[:n].shape, np.uint8),
     }
-    with create_dataset(out, {"name": "floor"}) as writer:
+    with DatasetWriter.create(out, {"name": "floor"}, color_codec=codec) as writer:
         writer.add_trial(robot_meta("floor", np.random.default_rng(0)), arrays)
     return time.perf_counter() - start
 
@@ -74,14 +86,14 @@ def mcap_read_once(recording: Path) -> tuple[float, float]:
     return middle - start, time.perf_counter() - middle
 
 
-def pipeline_once(recording: Path, calib: Path, out: Path) -> tuple[float, dict[str, float]]:
+def pipeline_once(recording: Path, calib: Path, out: Path, codec: str | None = None) -> tuple[float, dict[str, float]]:
     from uwlpd.calib.calibrate import load_calibration
 
     meta = load_calibration(str(calib)).meta
     start = time.perf_counter()
     converted = convert_recording(str(recording), meta)
     write = time.perf_counter()
-    with create_dataset(out, {"name": "pipeline"}) as writer:
+    with DatasetWriter.create(out, {"name": "pipeline"}, color_codec=codec) as writer:
         writer.add_trial(converted.meta, converted.arrays)
     done = time.perf_counter()
     return done - start, {**converted.timings_s, "write": done - write}
@@ -112,7 +124,14 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=450)
     parser.add_argument("--repeat", type=int, default=2)
     parser.add_argument("--keep", type=Path, default=None, help="Reuse/keep generated inputs here.")
+    parser.add_argument("--color-codec", default=None, help="Color codec of every dataset written (default lossless).")
     args = parser.parse_args()
+    codec = None if args.color_codec is None else parse_color_codec(args.color_codec)
+    try:
+        with open("/proc/pressure/cpu") as fh:
+            print(f"cpu pressure before: {fh.readline().strip()}")
+    except OSError:
+        pass
     root = args.keep or Path(tempfile.mkdtemp(prefix="bench-ingest-"))
     trials = sorted((root / "raw").glob("*")) if (root / "calib.json").exists() else []
     calib = root / "calib.json"
@@ -124,19 +143,27 @@ def main() -> None:
     work = Path(tempfile.mkdtemp(prefix="bench-ingest-out-"))
     try:
         floors, pipes, stages, reads = [], [], [], []
+        floor_cpu, pipe_cpu = [], []
         for k in range(args.repeat):  # interleaved so drift on a shared machine hits both alike
             reads.append(mcap_read_once(recording))
-            floors.append(floor_once(recording, work / f"floor{k}.zarr"))
-            seconds, timing = pipeline_once(recording, calib, work / f"pipe{k}.zarr")
+            before = cpu_seconds()
+            floors.append(floor_once(recording, work / f"floor{k}.zarr", args.color_codec))
+            middle = cpu_seconds()
+            seconds, timing = pipeline_once(recording, calib, work / f"pipe{k}.zarr", args.color_codec)
+            floor_cpu.append(middle - before)
+            pipe_cpu.append(cpu_seconds() - middle)
             pipes.append(seconds)
             stages.append(timing)
         floor, pipe = min(floors), min(pipes)
         duration = args.frames / FPS
-        print(f"\ntrial: {args.frames} frames ({duration:.0f} s at 30 Hz), color 640x480, thermal 640x512")
+        print(f"\ntrial: {args.frames} frames ({duration:.0f} s at 30 Hz), color 640x480, thermal 640x512, "
+              f"color codec {codec or 'lossless'}")
         runs = {name: ", ".join(f"{x:.2f}" for x in values) for name, values in (("floor", floors), ("pipe", pipes))}
         print(f"floor (read MCAP, CRCs checked, + write arrays): {floor:6.2f} s   runs: {runs['floor']}")
         print(f"full pipeline:                                   {pipe:6.2f} s   runs: {runs['pipe']}")
         print(f"ratio pipeline / floor:                          {pipe / floor:6.2f}x   (target <= 1.5x)")
+        print(f"CPU seconds, best floor / best pipeline:         {min(floor_cpu):6.2f} / {min(pipe_cpu):.2f} = "
+              f"{min(pipe_cpu) / min(floor_cpu):.2f}x (less disturbed by other load than wall time)")
         checked, unchecked = min(r[0] for r in reads), min(r[1] for r in reads)
         print(f"MCAP messages, CRCs checked:                     {checked:6.2f} s   without CRCs (seeking reader): "
               f"{unchecked:.2f} s (+{checked - unchecked:.2f} s; the floor and the pipeline both check them)")
@@ -144,12 +171,15 @@ def main() -> None:
         print("\nstage times of the best pipeline run (s):")
         for name, value in best.items():
             print(f"  {name:34s} {value:6.2f}")
-        start = time.perf_counter()
-        ingest([str(t) for t in trials], str(calib), str(work / "two.zarr"), IngestOptions(workers=2))
-        wall = time.perf_counter() - start
+        start, cpu_start = time.perf_counter(), cpu_seconds()
+        ingest([str(t) for t in trials], str(calib), str(work / "two.zarr"),
+               IngestOptions(workers=2, color_codec=codec))
+        wall, cpu = time.perf_counter() - start, cpu_seconds() - cpu_start
         per_trial = wall / len(trials)
         print(f"\n2 workers, {len(trials)} trials: {wall:.2f} s wall, {per_trial:.2f} s per {duration:.0f} s trial"
               f" = {duration / per_trial:.2f}x real time (target >= 2x)")
+        print(f"CPU time (this process and its workers): {cpu / len(trials):.2f} s per trial; two otherwise idle "
+              f"cores would give at most {2 * duration * len(trials) / cpu:.2f}x real time")
         print(f"median floor {statistics.median(floors):.2f} s, median pipeline {statistics.median(pipes):.2f} s")
         accuracy(work / "two.zarr", trials)
     finally:

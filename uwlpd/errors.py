@@ -78,6 +78,11 @@ class CorruptDataError(LayoutError):
     does not decode. The message names the file; re-write the trial or restore the file."""
 
 
+class ColorCodecError(UwlpdError, ValueError):
+    """A color codec spec is malformed (``--color-codec``), or the dataset cannot hold it: a
+    lossy codec for HDF5, a codec other than the one the dataset was created with."""
+
+
 class ReadThreadsError(UwlpdError, ValueError):
     """The number of threads asked for reading (``UWLPD_READ_THREADS``, ``set_read_threads``)
     is not a positive integer."""

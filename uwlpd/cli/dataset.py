@@ -30,6 +30,7 @@ def describe(ds: Dataset) -> str:
         f"  license:      {info.license}",
         f"  trials:       {len(ds.trial_ids)}",
         f"  calibrations: {len(ds.calibration_ids)}",
+        f"  color codec:  {ds.color_codec}",
     ]
     if info.description:
         lines.insert(1, f"  {info.description}")
@@ -49,6 +50,7 @@ def describe_json(ds: Dataset) -> dict[str, Any]:
     return {
         "name": info.name, "version": info.version, "description": info.description, "license": info.license,
         "url": ds.url, "format": ds.format, "format_version": ".".join(map(str, ds.format_version)),
+        "color_codec": str(ds.color_codec),
         "trials": len(ds.trial_ids), "calibrations": len(ds.calibration_ids),
         "trial_ids": list(ds.trial_ids), "calibration_ids": list(ds.calibration_ids), "counts": ds.counts(),
     }
@@ -185,23 +187,31 @@ def validate(dataset: str, deep: bool, as_json: bool) -> None:
 @click.argument("destination")
 @click.option("--format", "fmt", type=click.Choice(["zarr", "hdf5"]), default=None,
               help="Format of DESTINATION (default: from its suffix; .h5/.hdf5 = HDF5).")
+@click.option("--color-codec", "color_codec", default=None, metavar="CODEC",
+              help="Re-encode color: lossless, jpeg[:QUALITY], jpegxl[:lossless|QUALITY] (default: as SOURCE "
+                   "stores it; lossless for HDF5). Everything else is copied unchanged.")
 @click.option("--wait", "wait_s", type=click.FloatRange(min=0), default=0.0, show_default=True, metavar="SECONDS",
               help="Wait up to SECONDS for another writer of the dataset to finish (default: fail at once).")
 @click.option("--overwrite", is_flag=True,
               help="Replace a local dataset at DESTINATION, once the new one is complete (never anything else).")
 @handle_errors
-def convert(source: str, destination: str, fmt: str | None, wait_s: float, overwrite: bool) -> None:
-    """Copy SOURCE into a new dataset DESTINATION in another format, losslessly."""
+def convert(source: str, destination: str, fmt: str | None, color_codec: str | None, wait_s: float,
+            overwrite: bool) -> None:
+    """Copy SOURCE into a new dataset DESTINATION (another format, or color re-encoded)."""
+    from uwlpd.meta.color_codec import parse_color_codec
+
+    codec = None if color_codec is None else parse_color_codec(color_codec)
     with open_dataset(source) as ds:
         total = len(ds.trial_ids)
     with progress_bar(total=total, desc="convert", unit="trial") as bar:
         try:
             count = convert_dataset(source, destination, format=fmt, progress=lambda _tid: bar.update(),
-                                     wait_s=wait_s, overwrite=overwrite)
+                                     wait_s=wait_s, overwrite=overwrite, color_codec=codec)
         except DatasetExistsError as exc:
             hint = "" if overwrite else "; pass --overwrite to replace it"
             raise UserError(f"{exc}{hint}") from exc
-    click.echo(f"converted {count} trials: {source} -> {destination}")
+    suffix = "" if codec is None else f", color as {codec}"
+    click.echo(f"converted {count} trials: {source} -> {destination}{suffix}")
 
 
 def register(group: click.Group) -> None:

@@ -1,4 +1,11 @@
-"""Lossless copies between datasets and backends (``uwlpd convert``)."""
+"""Copies between datasets and backends (``uwlpd convert``), optionally re-encoding color.
+
+Every array is copied unchanged except color when ``color_codec`` names another codec than the
+source's: then the decoded source frames are encoded with it (``uwlpd convert SRC DST --color-codec
+jpeg:95``). Lossy color kept in its codec is copied shard by shard, not encoded again
+(:meth:`uwlpd.store.zarr_backend.ShardedArrayWriter.copy_stored`). Labels, depth and thermal are
+always copied as they are.
+"""
 
 from __future__ import annotations
 
@@ -17,10 +24,13 @@ from uwlpd.errors import (
     UnsupportedBackendError,
     UwlpdError,
 )
+from uwlpd.meta.color_codec import LOSSLESS, ColorCodec, parse_color_codec
+from uwlpd.meta.version import FORMAT_VERSION
 from uwlpd.store import layout
 from uwlpd.store.backend import backend_class, detect_format, is_remote, local_path
 from uwlpd.store.dataset import Dataset, open_dataset
 from uwlpd.store.lock import acquire_lock
+from uwlpd.store.opening import check_color_codec, read_color_codec
 from uwlpd.store.writer import DatasetWriter
 
 logger = logging.getLogger(__name__)
@@ -58,9 +68,9 @@ def copy_trials(
 def convert_dataset(
     source: str | os.PathLike[str], destination: str | os.PathLike[str], *,
     format: str | None = None, progress: Callable[[str], None] | None = None, wait_s: float = 0.0,
-    overwrite: bool = False,
+    overwrite: bool = False, color_codec: ColorCodec | str | None = None,
 ) -> int:
-    """Copy a dataset into a new one, arrays and attributes unchanged.
+    """Copy a dataset into a new one, arrays and attributes unchanged (color re-encoded on request).
 
     The destination's lock is held throughout. A local Zarr destination is built under a hidden
     name beside it (``.<name>.partial-<hex>``) and renamed into place when complete; an HDF5 one
@@ -82,6 +92,9 @@ def convert_dataset(
         progress: called with each trial id after it is written.
         wait_s: how long to wait for another writer of ``destination``, s.
         overwrite: replace a dataset at ``destination`` (local only), as above.
+        color_codec: how ``destination`` stores color (``"jpeg:95"``). Default: as the source does,
+            for a Zarr destination; lossless for HDF5, which holds only lossless color (the source's
+            decoded pixels, exactly).
 
     Returns:
         The number of trials copied. On failure nothing is left at ``destination``.
@@ -89,23 +102,29 @@ def convert_dataset(
     Raises:
         DatasetExistsError: ``destination`` exists (without ``overwrite``, or it is not a uwlpd
             dataset, or it is remote). DatasetLockedError: another writer has it.
+        ColorCodecError: ``color_codec`` is malformed, or lossy for an HDF5 destination.
     """
     source, destination = os.fspath(source), os.fspath(destination)
     if os.path.abspath(source) == os.path.abspath(destination):
         raise UwlpdError(f"source and destination are the same: {source}")
     kind = format or detect_format(destination, for_create=True)
+    if color_codec is not None:
+        check_color_codec(parse_color_codec(color_codec), kind, destination)
     with acquire_lock(destination, wait_s=wait_s), open_dataset(source) as src:
         replace = backend_class(kind).exists(destination)
         if replace:
             _check_replaceable(source, destination, overwrite)
-        logger.info("convert %s -> %s (%s, %d trials%s)", source, destination, kind, len(src.trial_ids),
+        codec = parse_color_codec(color_codec) if color_codec is not None else \
+            read_color_codec(src.backend) if kind == "zarr" else LOSSLESS
+        logger.info("convert %s -> %s (%s, %d trials%s%s)", source, destination, kind, len(src.trial_ids),
+                    "" if codec.kind == "lossless" else f", color as {codec}",
                     ", replacing the existing dataset" if replace else "")
         if kind == "zarr" and not is_remote(destination):
-            return _convert_staged(src, local_path(destination), progress, replace)
-        writer = DatasetWriter.create(destination, src.info, format=kind, overwrite=replace)
+            return _convert_staged(src, local_path(destination), progress, replace, codec)
+        writer = DatasetWriter.create(destination, src.info, format=kind, overwrite=replace, color_codec=codec)
         try:
             with writer:
-                writer.backend.set_root_attrs(src.backend.root_attrs())
+                writer.backend.set_root_attrs(_root_attrs(src, codec))
                 return copy_trials(src, writer, progress=progress)
         except BaseException:
             if kind == "zarr":
@@ -113,6 +132,15 @@ def convert_dataset(
                 if fs.exists(path):
                     fs.rm(path, recursive=True)
             raise
+
+
+def _root_attrs(src: Dataset, codec: ColorCodec) -> dict[str, object]:
+    """The source's root attributes with the destination's format version and color codec."""
+    attrs = {k: v for k, v in src.backend.root_attrs().items() if k != layout.COLOR_CODEC_ATTR}
+    attrs[layout.FORMAT_ATTR] = FORMAT_VERSION
+    if codec.kind != "lossless":
+        attrs[layout.COLOR_CODEC_ATTR] = str(codec)
+    return attrs
 
 
 def _check_replaceable(source: str, destination: str, overwrite: bool) -> None:
@@ -134,11 +162,12 @@ def _check_replaceable(source: str, destination: str, overwrite: bool) -> None:
         pass  # a damaged or newer dataset: still a dataset, and replacing it is what was asked
 
 
-def _convert_staged(src: Dataset, destination: str, progress: Callable[[str], None] | None, replace: bool) -> int:
+def _convert_staged(src: Dataset, destination: str, progress: Callable[[str], None] | None, replace: bool,
+                    codec: ColorCodec) -> int:
     stage = layout.sibling(destination, layout.PARTIAL_PREFIX, uuid.uuid4().hex[:12])
     try:
-        with DatasetWriter.create(stage, src.info, format="zarr") as writer:
-            writer.backend.set_root_attrs(src.backend.root_attrs())
+        with DatasetWriter.create(stage, src.info, format="zarr", color_codec=codec) as writer:
+            writer.backend.set_root_attrs(_root_attrs(src, codec))
             count = copy_trials(src, writer, progress=progress)
         if replace:
             _swap_into_place(stage, destination)

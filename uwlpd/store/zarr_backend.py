@@ -34,6 +34,7 @@ from zarr.codecs import BloscCodec, Crc32cCodec
 from uwlpd.errors import CorruptDataError, DatasetExistsError, DatasetNotFoundError, ReadOnlyError, WriteError
 from uwlpd.store import commit as records
 from uwlpd.store.backend import ArrayHandle, Backend, GroupWriter, JSONDict, is_remote, local_path
+from uwlpd.store.color_codecs import zarr_serializer
 from uwlpd.store.layout import (
     COMMIT_ATTR,
     COMPLETE_ATTR,
@@ -43,7 +44,7 @@ from uwlpd.store.layout import (
     Codec,
 )
 from uwlpd.store.zarr_array import ZarrArray
-from uwlpd.store.zarr_direct import ShardLayout, shard_layout, write_shard
+from uwlpd.store.zarr_direct import ShardLayout, copy_shard, shard_layout, write_shard
 
 numcodecs.blosc.use_threads = False
 
@@ -164,6 +165,25 @@ class ShardedArrayWriter:
 
         self._pool.submit(task)
 
+    def copy_stored(self, source: Any) -> bool:
+        """Copy ``source``'s shard files byte for byte when it is a local sharded array stored exactly as this
+        one (same shape, dtype, chunks and codecs): a lossy color array converted with its own codec, which
+        decoding and encoding again would degrade. Returns whether it did (the copies run on the pool)."""
+        layout = getattr(source, "layout", None)
+        if not isinstance(layout, ShardLayout) or not _same_storage(source.zarr_array, self._array):
+            return False
+        target, sums = self._layout, self._sums
+        for shard in range(layout.num_shards):
+            rel = f"{self._name}/{target.chunk_key(shard)}"
+
+            def task(shard: int = shard, rel: str = rel) -> None:
+                result = copy_shard(layout, target, shard)
+                if result is not None:
+                    sums[rel] = result
+
+            self._pool.submit(task)
+        return True
+
     def _whole_shard(self, key: Any, value: Any) -> int | None:
         if not isinstance(key, slice) or key.step not in (None, 1) or not isinstance(value, np.ndarray):
             return None
@@ -227,19 +247,23 @@ class ZarrGroupWriter(GroupWriter):
             for rel in [r for r in self._sums if r.startswith(f"{spec.name}/")]:
                 del self._sums[rel]
         dims = [_DIM_NAMES.get(d, str(d)) for d in spec.dims]
-        compressor = zarr_compressor(spec.codec)
+        image = spec.image_codec
+        compressor = zarr_compressor(spec.codec) if image is None else None
         array = self._group.create_array(
             spec.name,
             shape=shape,
             dtype=spec.dtype,
             chunks=spec.chunk_shape(shape),
             shards=spec.shard_shape(shape),
+            serializer="auto" if image is None else zarr_serializer(image),
             compressors=[c for c in (compressor, Crc32cCodec()) if c is not None],  # every chunk checksummed
             fill_value=0,
             attributes=attrs,
             dimension_names=dims,
         )
-        self._entries[spec.name] = records.array_entry(shape, spec.dtype, spec.codec)
+        self._entries[spec.name] = records.array_entry(shape, spec.dtype, spec.codec) if image is None else \
+            records.array_entry(shape, spec.dtype, Codec(image.kind, image.quality or 0, "noshuffle"),
+                                color_codec=str(image))
         layout = shard_layout(array) if self._local and spec.per_frame else None
         if layout is None:
             return array
@@ -453,6 +477,13 @@ class ZarrBackend(Backend):
                 fs.rm(target, recursive=True)
         else:
             shutil.rmtree(os.path.join(self.root_dir, path), ignore_errors=True)
+
+
+def _same_storage(a: zarr.Array[Any], b: zarr.Array[Any]) -> bool:
+    """Whether two arrays store their chunks identically (shape, dtype, chunk grid and key, fill, codecs)."""
+    keys = ("shape", "data_type", "chunk_grid", "chunk_key_encoding", "fill_value", "codecs")
+    da, db = a.metadata.to_dict(), b.metadata.to_dict()
+    return all(da.get(k) == db.get(k) for k in keys)
 
 
 def _link_or_copy(source: str, target: str) -> None:
