@@ -30,7 +30,8 @@ def test_a_ros1_mcap_trial_ingests_to_the_labels_of_its_cdr_twin(tmp_path: Path)
     (ros1,) = write_trials(tmp_path / "ros1", 1, fmt="mcap-ros1")
     calibration = load_calibration(str(truth_calibration(cdr, tmp_path / "calib.json"))).meta
     a, b = convert_recording(str(cdr), calibration), convert_recording(str(ros1), calibration)
-    assert set(a.arrays) == set(b.arrays) == {"time_ns", "color", "depth", "thermal", "labels/liquid", "labels/valid"}
+    assert set(a.arrays) == set(b.arrays) == {"time_ns", "color", "depth", "thermal", "labels/liquid", "labels/valid",
+                                              "sync/depth_residual_ns", "sync/thermal_residual_ns"}
     for name in a.arrays:
         np.testing.assert_array_equal(np.asarray(a.arrays[name]), np.asarray(b.arrays[name]), err_msg=name)
     assert np.asarray(a.arrays["labels/liquid"]).any()  # a trial with liquid, not two empty label sets
