@@ -113,6 +113,12 @@ class WriteError(UwlpdError, OSError):
     """Writing a trial or dataset failed; the dataset is left as it was before."""
 
 
+class StorageAccessError(UwlpdError, PermissionError):
+    """A dataset's storage (an object store, a remote file system) refused access or could not be
+    reached: no or wrong credentials, a denied request, an unreachable endpoint. The message names
+    the URL; the original exception is the ``__cause__``."""
+
+
 class UnsupportedBackendError(UwlpdError, ValueError):
     """No storage backend for the requested format or URL."""
 

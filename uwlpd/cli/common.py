@@ -108,3 +108,50 @@ def show_progress() -> bool:
 def progress_bar(iterable: Iterable[T] | None = None, **kwargs: Any) -> tqdm[T]:
     """A tqdm bar on standard error, drawn only when :func:`show_progress` (else silent)."""
     return tqdm(iterable, disable=not show_progress(), **kwargs)
+
+
+# --- storage options ------------------------------------------------------------------------
+
+
+def parse_storage_options(items: Iterable[str], path: str | None = None) -> dict[str, Any]:
+    """``--storage-options-file`` (a JSON object) updated by each ``--storage-option KEY=VALUE``
+    (``true``/``false`` become booleans, anything else stays a string)."""
+    import json
+
+    out: dict[str, Any] = {}
+    if path is not None:
+        try:
+            with open(path, encoding="utf-8") as fh:
+                loaded = json.load(fh)
+        except (OSError, ValueError) as exc:
+            raise UserError(f"--storage-options-file {path}: not a readable JSON file ({exc})") from None
+        if not isinstance(loaded, dict):
+            raise UserError(f"--storage-options-file {path}: expected a JSON object of options")
+        out.update(loaded)
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise UserError(f"--storage-option {item.split('=')[0]!r}...: not KEY=VALUE")
+        out[key] = {"true": True, "false": False}.get(value.lower(), value)
+    return out
+
+
+def storage_option_flags(what: str) -> Callable[[F], F]:
+    """Add ``-s/--storage-option KEY=VALUE`` (repeatable) and ``--storage-options-file JSON`` to a
+    command; it receives them merged as ``storage_options`` (a dict, never echoed or logged)."""
+    def decorate(func: F) -> F:
+        @functools.wraps(func)
+        def wrapper(*args: Any, storage_option: tuple[str, ...] = (), storage_options_file: str | None = None,
+                    **kwargs: Any) -> Any:
+            options = parse_storage_options(storage_option, storage_options_file)
+            return func(*args, storage_options=options, **kwargs)
+
+        wrapped = click.option(
+            "--storage-options-file", type=click.Path(exists=True, dir_okay=False), default=None, metavar="JSON",
+            help=f"fsspec options for {what} from a JSON object (keeps credentials off the command line).")(wrapper)
+        wrapped = click.option(
+            "-s", "--storage-option", "storage_option", multiple=True, metavar="KEY=VALUE",
+            help=f"fsspec option for {what} (e.g. endpoint_url=http://..., key=..., secret=..., profile=NAME); "
+                 "repeatable; never logged.")(wrapped)
+        return wrapped  # type: ignore[return-value]
+    return decorate

@@ -8,7 +8,7 @@ from typing import Any
 
 import click
 
-from uwlpd.cli.common import UserError, handle_errors, progress_bar
+from uwlpd.cli.common import UserError, handle_errors, progress_bar, storage_option_flags
 from uwlpd.errors import DatasetExistsError
 from uwlpd.store.catalog import Catalog
 from uwlpd.store.convert import convert_dataset
@@ -57,10 +57,11 @@ def describe_json(ds: Dataset) -> dict[str, Any]:
 @click.command("info")
 @click.argument("dataset")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON object (docs/cli.md) instead of text.")
+@storage_option_flags("a remote DATASET")
 @handle_errors
-def info(dataset: str, as_json: bool) -> None:
+def info(dataset: str, as_json: bool, storage_options: dict[str, object]) -> None:
     """Show what DATASET holds: its info and trial counts by variable."""
-    with open_dataset(dataset) as ds:
+    with open_dataset(dataset, storage_options=storage_options) as ds:
         click.echo(json.dumps(describe_json(ds), indent=2) if as_json else describe(ds))
 
 
@@ -189,15 +190,17 @@ def validate(dataset: str, deep: bool, as_json: bool) -> None:
               help="Wait up to SECONDS for another writer of the dataset to finish (default: fail at once).")
 @click.option("--overwrite", is_flag=True,
               help="Replace a local dataset at DESTINATION, once the new one is complete (never anything else).")
+@storage_option_flags("a remote SOURCE or DESTINATION")
 @handle_errors
-def convert(source: str, destination: str, fmt: str | None, wait_s: float, overwrite: bool) -> None:
+def convert(source: str, destination: str, fmt: str | None, wait_s: float, overwrite: bool,
+            storage_options: dict[str, object]) -> None:
     """Copy SOURCE into a new dataset DESTINATION in another format, losslessly."""
-    with open_dataset(source) as ds:
+    with open_dataset(source, storage_options=storage_options) as ds:
         total = len(ds.trial_ids)
     with progress_bar(total=total, desc="convert", unit="trial") as bar:
         try:
             count = convert_dataset(source, destination, format=fmt, progress=lambda _tid: bar.update(),
-                                     wait_s=wait_s, overwrite=overwrite)
+                                     wait_s=wait_s, overwrite=overwrite, storage_options=storage_options)
         except DatasetExistsError as exc:
             hint = "" if overwrite else "; pass --overwrite to replace it"
             raise UserError(f"{exc}{hint}") from exc

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from uwlpd.cli.common import UserError, handle_errors, progress_bar
+from uwlpd.cli.common import UserError, handle_errors, progress_bar, storage_option_flags
 from uwlpd.errors import IngestError
 from uwlpd.recordings.compressed import DEFAULT_MAX_IMAGE_PIXELS
 
@@ -33,11 +33,12 @@ from uwlpd.recordings.compressed import DEFAULT_MAX_IMAGE_PIXELS
                    "is decoded. Raise it for trusted recordings of bigger cameras.")
 @click.option("--wait", "wait_s", type=click.FloatRange(min=0), default=0.0, show_default=True, metavar="SECONDS",
               help="Wait up to SECONDS for another writer of the dataset to finish (default: fail at once).")
+@storage_option_flags("a remote OUTPUT (also given to every worker)")
 @handle_errors
 def ingest(recordings: tuple[str, ...], calibration: str, output: str, fmt: str | None, workers: int,
            scheduler: str | None, keep_going: bool, resume: bool, overwrite: bool, color_topic: str | None,
            depth_topic: str | None, thermal_topic: str | None, radiometry: str | None,
-           max_image_pixels: int, wait_s: float) -> None:
+           max_image_pixels: int, wait_s: float, storage_options: dict[str, object]) -> None:
     """Convert RECORDINGS (MCAP, ROS 1 bags, folder captures) into a labelled dataset."""
     from uwlpd.ingest.batch import IngestOptions
     from uwlpd.ingest.batch import ingest as run
@@ -47,7 +48,7 @@ def ingest(recordings: tuple[str, ...], calibration: str, output: str, fmt: str 
                             resume=resume, overwrite=overwrite, wait_s=wait_s,
                             topics={"color": color_topic, "depth": depth_topic, "thermal": thermal_topic},
                             thermal_radiometry=None if radiometry is None else parse_radiometry(radiometry),
-                            max_image_pixels=max_image_pixels)
+                            max_image_pixels=max_image_pixels, storage_options=storage_options)
     with progress_bar(total=len(recordings), desc="ingest", unit="trial") as bar:
         try:
             report = run(recordings, calibration, output, options, progress=lambda _o: bar.update())

@@ -10,7 +10,7 @@ from typing import Any
 import click
 
 from uwlpd.cli.browse import SiteProgress
-from uwlpd.cli.common import UserError, handle_errors, show_progress
+from uwlpd.cli.common import UserError, handle_errors, show_progress, storage_option_flags
 from uwlpd.release.build import SiteBuilder, build_release
 from uwlpd.release.diff import diff_releases
 from uwlpd.release.publish import publish_release
@@ -35,14 +35,15 @@ def release() -> None:
 @click.option("--workers", type=click.IntRange(min=1), default=None, help="Threads for hashing (and site processes).")
 @click.option("--site", "with_site", is_flag=True,
               help="Put the dataset browser (uwlpd browse) in the release as site/, linked from the card.")
+@storage_option_flags("a remote --parent release")
 @handle_errors
 def build(dataset: str, version: str, output: str, parent: str | None, splits: tuple[str, ...],
-          workers: int | None, with_site: bool) -> None:
+          workers: int | None, with_site: bool, storage_options: dict[str, Any]) -> None:
     """Build release VERSION of DATASET in a new directory OUTPUT."""
     chosen = splits_from_args(splits) if splits else None
     site = _site_builder(workers or 1) if with_site else None
     manifest = build_release(dataset, output, version, parent=parent, splits=chosen, workers=workers, site=site,
-                             progress=show_progress())
+                             progress=show_progress(), storage_options=storage_options)
     size = sum(f.size for f in manifest.files.values())
     click.echo(f"built {manifest.name} {manifest.version}: {len(manifest.trials)} trials, "
                f"{len(manifest.files)} files, {size / 1e6:.1f} MB -> {output}")
@@ -54,15 +55,14 @@ def build(dataset: str, version: str, output: str, parent: str | None, splits: t
               help="Also check the release's signature with this ed25519 public key (uwlpd release keygen).")
 @click.option("--no-digests", is_flag=True, help="Check file hashes only; do not recompute trial digests.")
 @click.option("--workers", type=click.IntRange(min=1), default=None, help="Threads for hashing.")
-@click.option("-s", "--storage-option", "options", multiple=True, metavar="KEY=VALUE",
-              help="fsspec option for a remote RELEASE (e.g. endpoint_url=http://...).")
 @click.option("--json", "as_json", is_flag=True,
               help="Print the report as a JSON object (docs/cli.md); the exit code is the same.")
+@storage_option_flags("a remote RELEASE")
 @handle_errors
 def verify(release_dir: str, public_key: str | None, no_digests: bool, workers: int | None,
-           options: tuple[str, ...], as_json: bool) -> None:
+           as_json: bool, storage_options: dict[str, Any]) -> None:
     """Check RELEASE against its manifest (signature, files, trial digests); exit 1 naming what differs."""
-    report = verify_release(release_dir, workers=workers, storage_options=_options(options),
+    report = verify_release(release_dir, workers=workers, storage_options=storage_options,
                             digests=not no_digests, public_key=public_key, progress=show_progress())
     if as_json:
         click.echo(json.dumps({**asdict(report), "ok": report.ok, "problems": report.problems()}, indent=2,
@@ -120,12 +120,11 @@ def diff(a: str, b: str, as_json: bool) -> None:
 @click.argument("release_dir", metavar="RELEASE")
 @click.argument("url")
 @click.option("--workers", type=click.IntRange(min=1), default=None, help="Parallel uploads.")
-@click.option("-s", "--storage-option", "options", multiple=True, metavar="KEY=VALUE",
-              help="fsspec option for URL (e.g. endpoint_url=http://..., profile=NAME).")
+@storage_option_flags("URL")
 @handle_errors
-def publish(release_dir: str, url: str, workers: int | None, options: tuple[str, ...]) -> None:
+def publish(release_dir: str, url: str, workers: int | None, storage_options: dict[str, Any]) -> None:
     """Upload RELEASE to URL (a directory or s3://bucket/prefix), verify it there, manifest last."""
-    report = publish_release(release_dir, url, workers=workers, storage_options=_options(options),
+    report = publish_release(release_dir, url, workers=workers, storage_options=storage_options,
                              progress=show_progress())
     click.echo(f"published release {report.version} to {url}: {report.checked} files verified; "
                f"open it with uwlpd.open_dataset({url.rstrip('/')}/dataset.zarr)")
@@ -142,14 +141,6 @@ def _site_builder(workers: int) -> SiteBuilder:
     return build
 
 
-def _options(items: tuple[str, ...]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise UserError(f"storage option {item!r} is not KEY=VALUE")
-        out[key] = {"true": True, "false": False}.get(value.lower(), value)
-    return out
 
 
 def register(group: click.Group) -> None:

@@ -22,8 +22,7 @@ import traceback
 import uuid
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
-
-import fsspec
+from typing import Any
 
 from uwlpd.calib.calibrate import load_calibration
 from uwlpd.errors import IngestError, TrialExistsError, UwlpdError
@@ -39,6 +38,7 @@ from uwlpd.store import layout
 from uwlpd.store.backend import backend_class, detect_format
 from uwlpd.store.dataset import open_dataset
 from uwlpd.store.lock import acquire_lock
+from uwlpd.store.remote import storage_error, url_to_fs
 from uwlpd.store.writer import DatasetWriter
 
 logger = logging.getLogger(__name__)
@@ -75,6 +75,10 @@ class IngestOptions:
     """Decoded-size limit of compressed images, px (``--max-image-pixels``; see ``open_recording``)."""
     wait_s: float = 0.0
     """How long to wait for another writer of the dataset to finish, s (0: fail at once)."""
+    storage_options: dict[str, Any] = field(default_factory=dict, repr=False)
+    """Of the dataset URL's fsspec file system (credentials, ``endpoint_url``; see
+    :mod:`uwlpd.store.remote`). They travel to every worker (local processes and Dask workers)
+    and are never logged or written into the dataset."""
 
 
 def write_source(source: Source, dataset_url: str, options: IngestOptions,
@@ -86,7 +90,7 @@ def write_source(source: Source, dataset_url: str, options: IngestOptions,
     """
     start = time.perf_counter()
     try:
-        with DatasetWriter.open(dataset_url, lock_token=lock_token) as writer:
+        with DatasetWriter.open(dataset_url, lock_token=lock_token, storage_options=options.storage_options) as writer:
             converted = source.convert(writer.info.vocabulary)
             write_start = time.perf_counter()
             writer.add_trial(converted.meta, converted.arrays, array_attrs=converted.array_attrs,
@@ -99,6 +103,10 @@ def write_source(source: Source, dataset_url: str, options: IngestOptions,
         return TrialOutcome(source.name, source.trial_id(), "failed", f"{type(exc).__name__}: {error}",
                             seconds=time.perf_counter() - start)
     except Exception as exc:
+        typed = storage_error(exc, dataset_url)
+        if typed is not None:
+            return TrialOutcome(source.name, source.trial_id(), "failed", f"{type(typed).__name__}: {typed}",
+                                seconds=time.perf_counter() - start)
         detail = traceback.format_exception_only(type(exc), exc)[-1].strip()
         return TrialOutcome(source.name, source.trial_id(), "failed", f"unexpected error: {detail}",
                             seconds=time.perf_counter() - start)
@@ -120,7 +128,7 @@ def ingest(
     """
     options = options or IngestOptions()
     calibration = load_calibration(calibration_path)
-    sources = [RecordingSource(os.fspath(p), calibration.meta, options.params, options.topics,
+    sources = [RecordingSource(absolute(p), calibration.meta, options.params, options.topics,
                                options.thermal_radiometry, options.max_image_pixels) for p in recordings]
     return ingest_sources(sources, dataset_url, options, progress, calibrations=[calibration])
 
@@ -135,13 +143,18 @@ def ingest_sources(
     lacks are added first. An HDF5 dataset takes one writer, so its sources are converted in
     parallel into a Zarr staging store beside it, then copied over in one session.
 
+    A local ``dataset_url`` is made absolute first: workers (Dask workers above all) may run in
+    another working directory. ``options.storage_options`` reach every worker.
+
     Raises:
         IngestError: some sources failed (after all ran with ``keep_going``, else after the
             first failure and the tasks already running); the report is in ``.report``.
+        StorageAccessError: the dataset's store refused access or could not be reached.
     """
     options = options or IngestOptions()
+    dataset_url = absolute(dataset_url)
     kind = options.format or detect_format(dataset_url, for_create=True)
-    with acquire_lock(dataset_url, wait_s=options.wait_s) as lock:
+    with acquire_lock(dataset_url, wait_s=options.wait_s, storage_options=options.storage_options) as lock:
         if kind == "hdf5":
             return _ingest_via_zarr(list(sources), dataset_url, options, progress, calibrations)
         return _ingest_locked(list(sources), dataset_url, kind, options, progress, calibrations, lock.token)
@@ -149,7 +162,7 @@ def ingest_sources(
 
 def _ingest_locked(sources: list[Source], dataset_url: str, kind: str, options: IngestOptions,
                    progress: Progress | None, calibrations: Sequence[Calibration], token: str) -> IngestReport:
-    created = not backend_class(kind).exists(dataset_url)
+    created = not _exists_at(dataset_url, kind, options)
     done = _prepare(dataset_url, kind, calibrations, options)
     todo, report = _plan(sources, done, dataset_url, options)
     for outcome in report.outcomes:
@@ -164,12 +177,12 @@ def _ingest_locked(sources: list[Source], dataset_url: str, kind: str, options: 
             progress(outcome)
         if outcome.status == "failed" and not options.keep_going:
             break
-    with DatasetWriter.open(dataset_url, lock_token=token) as writer:
+    with DatasetWriter.open(dataset_url, lock_token=token, storage_options=options.storage_options) as writer:
         empty = not writer.trial_ids()
         writer.rebuild_catalog()
     if report.failed:
         if created and empty:
-            _remove_dataset(dataset_url)  # nothing was ingested: leave nothing behind
+            _remove_dataset(dataset_url, options.storage_options)  # nothing was ingested: leave nothing behind
         raise _failure(report)
     return report
 
@@ -192,8 +205,20 @@ def _failure(report: IngestReport) -> IngestError:
     return error
 
 
-def _remove_dataset(url: str) -> None:
-    fs, path = fsspec.core.url_to_fs(url)
+def absolute(path_or_url: str | os.PathLike[str]) -> str:
+    """A local path made absolute (``file://`` kept); any other URL unchanged."""
+    text = os.fspath(path_or_url)
+    if "://" in text:
+        return text
+    return os.path.abspath(text)
+
+
+def _exists_at(url: str, kind: str, options: IngestOptions) -> bool:
+    return backend_class(kind).exists(url, storage_options=options.storage_options)
+
+
+def _remove_dataset(url: str, storage_options: dict[str, Any]) -> None:
+    fs, path = url_to_fs(url, storage_options)
     if fs.exists(path):
         fs.rm(path, recursive=True)
 
@@ -205,9 +230,10 @@ def _default_info(url: str) -> DatasetInfo:
 def _prepare(url: str, kind: str, calibrations: Sequence[Calibration], options: IngestOptions) -> set[str]:
     """Create the dataset if needed, add the calibrations, remove staging (``resume``); returns
     the ids of the trials it holds."""
-    if not backend_class(kind).exists(url):
-        DatasetWriter.create(url, options.info or _default_info(url), format=kind).close()
-    with DatasetWriter.open(url) as writer:
+    so = options.storage_options
+    if not _exists_at(url, kind, options):
+        DatasetWriter.create(url, options.info or _default_info(url), format=kind, storage_options=so).close()
+    with DatasetWriter.open(url, storage_options=so) as writer:
         for calibration in calibrations:
             if not writer.has_calibration(calibration.id):
                 writer.add_calibration(calibration.meta, calibration.points_color, calibration.points_thermal)

@@ -159,7 +159,7 @@ def scan_render_folder(path: str | os.PathLike[str]) -> RenderFolder:
         SimIngestError: not a folder, a name off the layout, no frames, or frames whose color and
             ground truth do not pair up.
     """
-    folder = Path(path)
+    folder = Path(path).absolute()  # absolute: sources travel to workers with another working directory
     if not folder.is_dir():
         raise SimIngestError(f"{folder}: not a render folder (no such directory)")
     try:

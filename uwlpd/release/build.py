@@ -22,9 +22,9 @@ import datetime as dt
 import os
 import shutil
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 from uwlpd import __version__
 from uwlpd.errors import LayoutError, ReleaseError, ReleaseExistsError
@@ -71,6 +71,7 @@ def build_release(
     dataset: str | os.PathLike[str], output: str | os.PathLike[str], version: str, *,
     parent: str | os.PathLike[str] | None = None, splits: Mapping[str, str] | None = None,
     workers: int | None = None, progress: bool = True, site: SiteBuilder | None = None,
+    storage_options: Mapping[str, Any] | None = None,
 ) -> ReleaseManifest:
     """Build release ``version`` of ``dataset`` in the new directory ``output``.
 
@@ -84,6 +85,8 @@ def build_release(
         progress: show progress bars.
         site: builds the dataset browser into ``site/`` from the release's store (after its
             version is set), before the card, which links to it; its files are in the manifest.
+        storage_options: of the fsspec file system of a remote ``parent`` (credentials,
+            ``endpoint_url``); never logged nor written into the release.
 
     Returns:
         The manifest written.
@@ -95,8 +98,9 @@ def build_release(
     semver_key(version)
     out = Path(output).absolute()
     _refuse_existing(out)
-    job = _Job(source=_local_store(dataset), version=version, parent=_parent(parent), splits={},
-               workers=workers or default_workers(), progress=progress, site=site)
+    so = dict(storage_options or {})
+    job = _Job(source=_local_store(dataset), version=version, parent=_parent(parent, so), splits={},
+               workers=workers or default_workers(), progress=progress, site=site, storage_options=so)
     job.splits = dict(splits) if splits is not None else {
         n: s.query for n, s in (job.parent.manifest.splits.items() if job.parent else ())
     }
@@ -135,6 +139,7 @@ class _Job:
     workers: int
     progress: bool
     site: SiteBuilder | None = None
+    storage_options: dict[str, Any] = field(default_factory=dict, repr=False)
 
 
 def _local_store(dataset: str | os.PathLike[str]) -> Path:
@@ -150,10 +155,10 @@ def _local_store(dataset: str | os.PathLike[str]) -> Path:
     return path
 
 
-def _parent(parent: str | os.PathLike[str] | None) -> _Parent | None:
+def _parent(parent: str | os.PathLike[str] | None, storage_options: dict[str, Any]) -> _Parent | None:
     if parent is None:
         return None
-    tree = release_tree(parent)
+    tree = release_tree(parent, storage_options)
     data = read_manifest_bytes(tree)
     manifest = parse_manifest(data, tree.url(MANIFEST_NAME))
     ref = ParentRelease(version=manifest.version, manifest_sha256=manifest_digest(data))
@@ -177,7 +182,8 @@ def _build_in(tmp: Path, job: _Job) -> ReleaseManifest:
         )
         changes: list[str] = []
         if job.parent is not None:
-            with open_dataset(store_url(job.parent.location, job.parent.manifest)) as previous:
+            with open_dataset(store_url(job.parent.location, job.parent.manifest),
+                              storage_options=job.storage_options) as previous:
                 diff = diff_stores(job.parent.manifest, manifest, previous.backend, ds.backend)
             check_version_bump(job.parent.manifest, job.version, manifest, diff)
             changes = diff.lines()

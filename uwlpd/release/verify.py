@@ -192,12 +192,8 @@ def check_digests(
     if tree.remote and manifest.store_format == "hdf5":
         report.digests_skipped = "an HDF5 store is read locally: download the release and verify it there"
         return report
-    if tree.remote and storage_options:
-        report.digests_skipped = ("the store is opened through the environment, not storage options: set "
-                                  "them there (e.g. AWS_ENDPOINT_URL) and verify again")
-        return report
     try:
-        with open_dataset(store_url(tree, manifest)) as ds:
+        with open_dataset(store_url(tree, manifest), storage_options=storage_options) as ds:
             trials, calibrations = dataset_digests(ds.backend, ds.trial_ids, ds.calibration_ids,
                                                    workers=workers, progress=progress)
     except UwlpdError as exc:

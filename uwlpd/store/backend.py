@@ -63,17 +63,19 @@ class Backend(abc.ABC):
 
     @classmethod
     @abc.abstractmethod
-    def exists(cls, url: str) -> bool:
-        """Whether something (a dataset or not) exists at ``url``."""
+    def exists(cls, url: str, storage_options: JSONDict | None = None) -> bool:
+        """Whether something (a dataset or not) exists at ``url`` (``storage_options``: of its
+        fsspec file system, see :mod:`uwlpd.store.remote`)."""
 
     @classmethod
     @abc.abstractmethod
-    def create(cls, url: str, root_attrs: JSONDict, overwrite: bool = False) -> Backend:
+    def create(cls, url: str, root_attrs: JSONDict, overwrite: bool = False,
+               storage_options: JSONDict | None = None) -> Backend:
         """Create a new, empty dataset with ``root_attrs`` and open it for writing."""
 
     @classmethod
     @abc.abstractmethod
-    def open(cls, url: str, read_only: bool = True) -> Backend:
+    def open(cls, url: str, read_only: bool = True, storage_options: JSONDict | None = None) -> Backend:
         """Open an existing store (raises :class:`DatasetNotFoundError` if absent)."""
 
     @abc.abstractmethod

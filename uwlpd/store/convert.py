@@ -8,8 +8,6 @@ import shutil
 import uuid
 from collections.abc import Callable
 
-import fsspec
-
 from uwlpd.errors import (
     DatasetExistsError,
     DatasetNotFoundError,
@@ -21,6 +19,7 @@ from uwlpd.store import layout
 from uwlpd.store.backend import backend_class, detect_format, is_remote, local_path
 from uwlpd.store.dataset import Dataset, open_dataset
 from uwlpd.store.lock import acquire_lock
+from uwlpd.store.remote import StorageOptions, options_dict, url_to_fs
 from uwlpd.store.writer import DatasetWriter
 
 logger = logging.getLogger(__name__)
@@ -58,7 +57,7 @@ def copy_trials(
 def convert_dataset(
     source: str | os.PathLike[str], destination: str | os.PathLike[str], *,
     format: str | None = None, progress: Callable[[str], None] | None = None, wait_s: float = 0.0,
-    overwrite: bool = False,
+    overwrite: bool = False, storage_options: StorageOptions | None = None,
 ) -> int:
     """Copy a dataset into a new one, arrays and attributes unchanged.
 
@@ -82,6 +81,8 @@ def convert_dataset(
         progress: called with each trial id after it is written.
         wait_s: how long to wait for another writer of ``destination``, s.
         overwrite: replace a dataset at ``destination`` (local only), as above.
+        storage_options: of the fsspec file system of a remote ``source`` or ``destination``
+            (:mod:`uwlpd.store.remote`); never logged.
 
     Returns:
         The number of trials copied. On failure nothing is left at ``destination``.
@@ -94,22 +95,24 @@ def convert_dataset(
     if os.path.abspath(source) == os.path.abspath(destination):
         raise UwlpdError(f"source and destination are the same: {source}")
     kind = format or detect_format(destination, for_create=True)
-    with acquire_lock(destination, wait_s=wait_s), open_dataset(source) as src:
-        replace = backend_class(kind).exists(destination)
+    so = options_dict(storage_options)
+    with acquire_lock(destination, wait_s=wait_s, storage_options=so), \
+            open_dataset(source, storage_options=so) as src:
+        replace = backend_class(kind).exists(destination, storage_options=so)
         if replace:
             _check_replaceable(source, destination, overwrite)
         logger.info("convert %s -> %s (%s, %d trials%s)", source, destination, kind, len(src.trial_ids),
                     ", replacing the existing dataset" if replace else "")
         if kind == "zarr" and not is_remote(destination):
             return _convert_staged(src, local_path(destination), progress, replace)
-        writer = DatasetWriter.create(destination, src.info, format=kind, overwrite=replace)
+        writer = DatasetWriter.create(destination, src.info, format=kind, overwrite=replace, storage_options=so)
         try:
             with writer:
                 writer.backend.set_root_attrs(src.backend.root_attrs())
                 return copy_trials(src, writer, progress=progress)
         except BaseException:
             if kind == "zarr":
-                fs, path = fsspec.core.url_to_fs(destination)
+                fs, path = url_to_fs(destination, so)
                 if fs.exists(path):
                     fs.rm(path, recursive=True)
             raise

@@ -432,7 +432,8 @@ class Dataset:
         return f"<Dataset {self.url} {self.format} trials={len(self.trial_ids)}>"
 
 
-def open_dataset(url: str | os.PathLike[str], mode: str = "r", *, format: str | None = None) -> Dataset:
+def open_dataset(url: str | os.PathLike[str], mode: str = "r", *, format: str | None = None,
+                 storage_options: Mapping[str, Any] | None = None) -> Dataset:
     """Open a dataset (Zarr directory, fsspec URL or HDF5 file) for reading.
 
     A :class:`Dataset` only reads. To write, open a :class:`DatasetWriter`
@@ -442,15 +443,19 @@ def open_dataset(url: str | os.PathLike[str], mode: str = "r", *, format: str | 
         url: path or URL.
         mode: ``"r"``, the only mode.
         format: ``"zarr"`` or ``"hdf5"``; detected from suffix and content when omitted.
+        storage_options: keyword arguments of the URL's fsspec file system (credentials,
+            ``endpoint_url``, ...); never logged or stored (:mod:`uwlpd.store.remote`).
 
     Raises:
         DatasetNotFoundError, NotADatasetError, FormatVersionError, MetadataError.
+        StorageAccessError: the store refused access or could not be reached (names the URL).
         ReadOnlyError: a mode other than ``"r"`` was asked for.
     """
     if mode != "r":
         raise ReadOnlyError(f"open_dataset({os.fspath(url)!r}, mode={mode!r}): datasets are opened for reading "
                             "only; to write, use uwlpd.DatasetWriter.open(url) (create_dataset for a new one)")
-    backend = open_backend(os.fspath(url), read_only=True, format=format)
+    backend = open_backend(os.fspath(url), read_only=True, format=format,
+                           storage_options=dict(storage_options or {}))
     try:
         return Dataset(backend)
     except BaseException:
@@ -460,7 +465,9 @@ def open_dataset(url: str | os.PathLike[str], mode: str = "r", *, format: str | 
 
 def create_dataset(
     url: str | os.PathLike[str], info: DatasetInfo | Mapping[str, Any], *,
-    format: str | None = None, overwrite: bool = False,
+    format: str | None = None, overwrite: bool = False, storage_options: Mapping[str, Any] | None = None,
 ) -> DatasetWriter:
-    """Create a new dataset and return its writer (use it as a context manager)."""
-    return DatasetWriter.create(url, info, format=format, overwrite=overwrite)
+    """Create a new dataset and return its writer (use it as a context manager).
+
+    ``storage_options``: as for :func:`open_dataset`."""
+    return DatasetWriter.create(url, info, format=format, overwrite=overwrite, storage_options=storage_options)

@@ -238,11 +238,12 @@ class Hdf5Backend(Backend):
         return local_path(self.url)
 
     @classmethod
-    def exists(cls, url: str) -> bool:
+    def exists(cls, url: str, storage_options: JSONDict | None = None) -> bool:
         return os.path.exists(local_path(url))
 
     @classmethod
-    def create(cls, url: str, root_attrs: JSONDict, overwrite: bool = False) -> Hdf5Backend:
+    def create(cls, url: str, root_attrs: JSONDict, overwrite: bool = False,
+               storage_options: JSONDict | None = None) -> Hdf5Backend:
         path = local_path(url)
         if os.path.exists(path) and not overwrite:
             raise DatasetExistsError(f"{path} already exists (replacing it must be asked for)")
@@ -252,7 +253,7 @@ class Hdf5Backend(Backend):
         return cls(url, file, read_only=False, temp_path=temp)
 
     @classmethod
-    def open(cls, url: str, read_only: bool = True) -> Hdf5Backend:
+    def open(cls, url: str, read_only: bool = True, storage_options: JSONDict | None = None) -> Hdf5Backend:
         path = local_path(url)
         if not os.path.exists(path):
             raise DatasetNotFoundError(f"no dataset at {path}")

@@ -40,6 +40,7 @@ from uwlpd.errors import DatasetLockedError
 from uwlpd.store import layout
 from uwlpd.store.backend import is_remote, local_path
 from uwlpd.store.leftovers import remove_leftovers
+from uwlpd.store.remote import StorageOptions, options_dict, storage_access
 from uwlpd.store.remote_lock import RemoteLease, acquire_remote, join_remote, lock_url, remote_holder
 
 POLL_S = 0.05
@@ -110,7 +111,8 @@ class DatasetLock:
         self.release()
 
 
-def acquire_lock(url: str | os.PathLike[str], *, wait_s: float = 0.0, token: str | None = None) -> DatasetLock:
+def acquire_lock(url: str | os.PathLike[str], *, wait_s: float = 0.0, token: str | None = None,
+                 storage_options: StorageOptions | None = None) -> DatasetLock:
     """Take the lock of the dataset at ``url`` (which need not exist yet).
 
     Args:
@@ -118,14 +120,17 @@ def acquire_lock(url: str | os.PathLike[str], *, wait_s: float = 0.0, token: str
         wait_s: how long to wait for another writer to finish, s (0: fail at once).
         token: join the lock that a run holds with this token (its worker processes) instead of
             taking it.
+        storage_options: of a remote URL's fsspec file system (:mod:`uwlpd.store.remote`).
 
     Raises:
+        StorageAccessError: a remote store refused access or could not be reached.
         DatasetLockedError: another process holds the lock (after ``wait_s``), or ``token`` is
             not the token of the lock now held.
     """
     url = os.fspath(url)
     if is_remote(url):
-        return _acquire_remote(url, wait_s, token)
+        with storage_access(url):
+            return _acquire_remote(url, wait_s, token, options_dict(storage_options))
     path = layout.lock_path(local_path(url))
     with _registry:
         held = _held.get(path)
@@ -155,7 +160,7 @@ def acquire_lock(url: str | os.PathLike[str], *, wait_s: float = 0.0, token: str
     return lock
 
 
-def _acquire_remote(url: str, wait_s: float, token: str | None) -> DatasetLock:
+def _acquire_remote(url: str, wait_s: float, token: str | None, storage_options: dict[str, Any]) -> DatasetLock:
     """:func:`acquire_lock` for an fsspec URL: the lock object and its lease."""
     path = lock_url(url)
     with _registry:
@@ -164,9 +169,9 @@ def _acquire_remote(url: str, wait_s: float, token: str | None) -> DatasetLock:
             held.count += 1
             return DatasetLock(url, path, held.token)
     if token is not None:
-        join_remote(url, token)
+        join_remote(url, token, storage_options)
         return DatasetLock(url, path, token, _owned=False)
-    lease = acquire_remote(url, wait_s)
+    lease = acquire_remote(url, wait_s, storage_options=storage_options)
     if lease is None:
         return DatasetLock(url, None, uuid.uuid4().hex, _owned=False)
     with _registry:
@@ -174,11 +179,12 @@ def _acquire_remote(url: str, wait_s: float, token: str | None) -> DatasetLock:
     return DatasetLock(url, path, lease.token, fresh=True, took_over=lease.took_over)
 
 
-def holder(url: str | os.PathLike[str]) -> dict[str, Any] | None:
+def holder(url: str | os.PathLike[str], storage_options: StorageOptions | None = None) -> dict[str, Any] | None:
     """What the lock file of ``url`` says about the writer holding it; ``None`` if nobody does."""
     url = os.fspath(url)
     if is_remote(url):
-        return remote_holder(url)
+        with storage_access(url):
+            return remote_holder(url, options_dict(storage_options))
     path = layout.lock_path(local_path(url))
     try:
         fd = os.open(path, os.O_RDONLY)

@@ -7,18 +7,25 @@ from uwlpd.meta.base import drop_unknown, validate_model
 from uwlpd.meta.dataset import DatasetInfo
 from uwlpd.meta.version import check_format_version, is_newer_minor, parse_format_version
 from uwlpd.store import layout
-from uwlpd.store.backend import Backend, backend_class, detect_format
+from uwlpd.store.backend import Backend, JSONDict, backend_class, detect_format
+from uwlpd.store.remote import storage_access, storage_error
 
 
-def open_backend(url: str, *, read_only: bool = True, format: str | None = None) -> Backend:
+def open_backend(url: str, *, read_only: bool = True, format: str | None = None,
+                 storage_options: JSONDict | None = None) -> Backend:
     """Open the store at ``url`` and check that it is a dataset this uwlpd can read.
 
+    ``storage_options``: of the store's fsspec file system (:mod:`uwlpd.store.remote`).
+
     Raises:
+        StorageAccessError: the store refused access or could not be reached.
         DatasetNotFoundError: nothing at ``url``.
         NotADatasetError: a store without the ``uwlpd_format`` attribute.
         FormatVersionError: a format major this uwlpd does not read.
     """
-    backend = backend_class(format or detect_format(url)).open(url, read_only=read_only)
+    with storage_access(url):
+        backend = backend_class(format or detect_format(url)).open(url, read_only=read_only,
+                                                                   storage_options=storage_options)
     try:
         attrs = backend.root_attrs()
         if layout.FORMAT_ATTR not in attrs:
@@ -27,8 +34,11 @@ def open_backend(url: str, *, read_only: bool = True, format: str | None = None)
                 f"{layout.FORMAT_ATTR!r} attribute"
             )
         check_format_version(attrs[layout.FORMAT_ATTR], url)
-    except BaseException:
+    except BaseException as exc:
         backend.close()
+        typed = storage_error(exc, url)
+        if typed is not None:
+            raise typed from exc
         raise
     return backend
 

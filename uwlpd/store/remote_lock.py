@@ -32,6 +32,7 @@ from typing import Any
 
 from uwlpd.errors import DatasetLockedError, UnlockedDatasetWarning
 from uwlpd.store import layout
+from uwlpd.store.remote import StorageOptions, url_to_fs
 
 LEASE_S = 60.0
 """Seconds a lock object stays valid without renewal; its holder renews it every quarter of this."""
@@ -89,8 +90,10 @@ class RemoteLease:
                 self._fs.rm_file(self._path)
 
 
-def acquire_remote(url: str, wait_s: float, *, lease_s: float = LEASE_S) -> RemoteLease | None:
-    """Take the lock object of the remote dataset at ``url``.
+def acquire_remote(url: str, wait_s: float, *, lease_s: float = LEASE_S,
+                   storage_options: StorageOptions | None = None) -> RemoteLease | None:
+    """Take the lock object of the remote dataset at ``url`` (``storage_options``: of its fsspec
+    file system, the dataset's own).
 
     Returns:
         The held lease, or ``None`` when the store offers no conditional create (a warning says so).
@@ -98,10 +101,8 @@ def acquire_remote(url: str, wait_s: float, *, lease_s: float = LEASE_S) -> Remo
     Raises:
         DatasetLockedError: another writer holds a live lease (after ``wait_s``).
     """
-    import fsspec.core
-
     target = lock_url(url)
-    fs, path = fsspec.core.url_to_fs(target)
+    fs, path = url_to_fs(target, storage_options)
     token, since = uuid.uuid4().hex, _now()
     deadline = time.monotonic() + max(0.0, wait_s)
     took_over: dict[str, Any] | None = None
@@ -132,22 +133,20 @@ def acquire_remote(url: str, wait_s: float, *, lease_s: float = LEASE_S) -> Remo
     return lease
 
 
-def remote_holder(url: str) -> dict[str, Any] | None:
+def remote_holder(url: str, storage_options: StorageOptions | None = None) -> dict[str, Any] | None:
     """What the lock object of ``url`` says about its holder; ``None`` if there is none or it expired."""
-    import fsspec.core
-
-    fs, path = fsspec.core.url_to_fs(lock_url(url))
+    fs, path = url_to_fs(lock_url(url), storage_options)
     info = _read(fs, path)
     return info if info and not _expired(info, LEASE_S) else None
 
 
-def join_remote(url: str, token: str) -> None:
+def join_remote(url: str, token: str, storage_options: StorageOptions | None = None) -> None:
     """Check that the run holding ``url``'s lock object has ``token`` (a worker joining its run).
 
     Raises:
         DatasetLockedError: no live lock object, or one of another run.
     """
-    info = remote_holder(url)
+    info = remote_holder(url, storage_options)
     if info is None or info.get("token") != token:
         who = "nobody" if info is None else f"pid {info.get('pid', '?')} on {info.get('host', '?')}"
         raise DatasetLockedError(f"{url}: the run this worker belongs to no longer holds the dataset's lock "

@@ -36,6 +36,7 @@ from uwlpd.store.checks import array_problems
 from uwlpd.store.frames import with_frame_index
 from uwlpd.store.lock import DatasetLock, acquire_lock
 from uwlpd.store.opening import open_backend, read_info
+from uwlpd.store.remote import StorageOptions, options_dict, storage_access
 
 AnyMeta = RobotTrialMeta | SimTrialMeta
 
@@ -65,11 +66,16 @@ class DatasetWriter:
     def create(
         cls, url: str | os.PathLike[str], info: DatasetInfo | Mapping[str, Any], *,
         format: str | None = None, overwrite: bool = False, wait_s: float = 0.0, lock_token: str | None = None,
+        storage_options: StorageOptions | None = None,
     ) -> DatasetWriter:
         """Create a new dataset at ``url`` (``format`` from the suffix if not given).
 
         ``wait_s``: how long to wait for another writer's lock, s. ``lock_token``: join the
         lock a run already holds (its worker processes) instead of taking it.
+        ``storage_options``: of the URL's fsspec file system (:mod:`uwlpd.store.remote`).
+
+        Raises:
+            StorageAccessError: the store refused access or could not be reached (names the URL).
         """
         url = os.fspath(url)
         info = info if isinstance(info, DatasetInfo) else validate_model(DatasetInfo, info, "DatasetInfo")
@@ -77,24 +83,29 @@ class DatasetWriter:
             info = info.model_copy(update={"created": _now()})
         kind = format or detect_format(url, for_create=True)
         root = {layout.FORMAT_ATTR: FORMAT_VERSION, layout.INFO_ATTR: info.model_dump(mode="json")}
-        lock = acquire_lock(url, wait_s=wait_s, token=lock_token)
+        options = options_dict(storage_options)
+        lock = acquire_lock(url, wait_s=wait_s, token=lock_token, storage_options=options)
         try:
-            backend = backend_class(kind).create(url, root, overwrite=overwrite)
-            for group in (layout.TRIALS, layout.CALIBRATIONS):
-                backend.set_group_attrs(group, {})
-            backend.set_group_attrs(layout.CATALOG, catalog_attrs([]))
+            with storage_access(url):
+                backend = backend_class(kind).create(url, root, overwrite=overwrite, storage_options=options)
+                for group in (layout.TRIALS, layout.CALIBRATIONS):
+                    backend.set_group_attrs(group, {})
+                backend.set_group_attrs(layout.CATALOG, catalog_attrs([]))
         except BaseException:
             lock.release()
             raise
         return cls(backend, info, lock)
 
     @classmethod
-    def open(cls, url: str | os.PathLike[str], *, wait_s: float = 0.0, lock_token: str | None = None) -> DatasetWriter:
-        """Open an existing dataset to add to it (``wait_s``, ``lock_token``: as for :meth:`create`)."""
+    def open(cls, url: str | os.PathLike[str], *, wait_s: float = 0.0, lock_token: str | None = None,
+             storage_options: StorageOptions | None = None) -> DatasetWriter:
+        """Open an existing dataset to add to it (``wait_s``, ``lock_token``, ``storage_options``:
+        as for :meth:`create`)."""
         url = os.fspath(url)
-        lock = acquire_lock(url, wait_s=wait_s, token=lock_token)
+        options = options_dict(storage_options)
+        lock = acquire_lock(url, wait_s=wait_s, token=lock_token, storage_options=options)
         try:
-            backend = open_backend(url, read_only=False)
+            backend = open_backend(url, read_only=False, storage_options=options)
             return cls(backend, read_info(backend), lock)
         except BaseException:
             lock.release()

@@ -42,6 +42,7 @@ from uwlpd.store.layout import (
     ArraySpec,
     Codec,
 )
+from uwlpd.store.remote import options_dict, url_to_fs
 from uwlpd.store.zarr_array import ZarrArray
 from uwlpd.store.zarr_direct import ShardLayout, shard_layout, write_shard
 
@@ -73,9 +74,12 @@ def zarr_compressor(codec: Codec) -> Any:
                       blocksize=blocksize)
 
 
-def _open_store(url: str, read_only: bool) -> Any:
+def _open_store(url: str, read_only: bool, storage_options: JSONDict | None = None) -> Any:
     if is_remote(url):
-        return zarr.storage.FsspecStore.from_url(url, read_only=read_only)
+        store = zarr.storage.FsspecStore.from_url(url, storage_options=options_dict(storage_options),
+                                                  read_only=read_only)
+        store.fs.invalidate_cache()  # listings cached before other processes (workers) wrote
+        return store
     return zarr.storage.LocalStore(local_path(url), read_only=read_only)
 
 
@@ -283,9 +287,11 @@ class ZarrBackend(Backend):
 
     name = "zarr"
 
-    def __init__(self, url: str, group: zarr.Group, read_only: bool) -> None:
+    def __init__(self, url: str, group: zarr.Group, read_only: bool,
+                 storage_options: JSONDict | None = None) -> None:
         self.url = url
         self.read_only = read_only
+        self.storage_options = options_dict(storage_options)
         self._root = group
         self.store = group.store
 
@@ -295,43 +301,40 @@ class ZarrBackend(Backend):
         return local_path(self.url)
 
     @classmethod
-    def exists(cls, url: str) -> bool:
+    def exists(cls, url: str, storage_options: JSONDict | None = None) -> bool:
         if is_remote(url):
-            import fsspec
-
-            fs, path = fsspec.core.url_to_fs(url)
+            fs, path = url_to_fs(url, storage_options)
             return bool(fs.exists(path))
         return os.path.exists(local_path(url))
 
     @classmethod
-    def create(cls, url: str, root_attrs: JSONDict, overwrite: bool = False) -> ZarrBackend:
-        if cls.exists(url):
+    def create(cls, url: str, root_attrs: JSONDict, overwrite: bool = False,
+               storage_options: JSONDict | None = None) -> ZarrBackend:
+        if cls.exists(url, storage_options):
             if not overwrite:
                 raise DatasetExistsError(f"{url} already exists (replacing it must be asked for)")
             if is_remote(url):
-                import fsspec
-
-                fs, path = fsspec.core.url_to_fs(url)
+                fs, path = url_to_fs(url, storage_options)
                 fs.rm(path, recursive=True)
             else:
                 shutil.rmtree(local_path(url))
-        group = zarr.open_group(_open_store(url, read_only=False), mode="w-", attributes=root_attrs)
-        return cls(url, group, read_only=False)
+        group = zarr.open_group(_open_store(url, False, storage_options), mode="w-", attributes=root_attrs)
+        return cls(url, group, read_only=False, storage_options=storage_options)
 
     @classmethod
-    def open(cls, url: str, read_only: bool = True) -> ZarrBackend:
-        if not cls.exists(url):
+    def open(cls, url: str, read_only: bool = True, storage_options: JSONDict | None = None) -> ZarrBackend:
+        if not cls.exists(url, storage_options):
             raise DatasetNotFoundError(f"no dataset at {url}")
         try:
             group = zarr.open_group(
-                _open_store(url, read_only=read_only), mode="r" if read_only else "r+",
+                _open_store(url, read_only, storage_options), mode="r" if read_only else "r+",
                 use_consolidated=False,
             )
         except (FileNotFoundError, KeyError, ValueError, TypeError) as exc:
             from uwlpd.errors import NotADatasetError
 
             raise NotADatasetError(f"{url} is not a Zarr v3 group, so not a uwlpd dataset ({exc})") from None
-        return cls(url, group, read_only=read_only)
+        return cls(url, group, read_only=read_only, storage_options=storage_options)
 
     def _check_writable(self) -> None:
         if self.read_only:
@@ -445,9 +448,7 @@ class ZarrBackend(Backend):
     def delete_group(self, path: str) -> None:
         self._check_writable()
         if is_remote(self.url):
-            import fsspec
-
-            fs, root = fsspec.core.url_to_fs(self.url)
+            fs, root = url_to_fs(self.url, self.storage_options)
             target = f"{root.rstrip('/')}/{path}"
             if fs.exists(target):
                 fs.rm(target, recursive=True)
