@@ -15,8 +15,6 @@ import shutil
 import uuid
 from collections.abc import Callable
 
-import fsspec
-
 from uwlpd.errors import (
     DatasetExistsError,
     DatasetNotFoundError,
@@ -31,6 +29,7 @@ from uwlpd.store.backend import backend_class, detect_format, is_remote, local_p
 from uwlpd.store.dataset import Dataset, open_dataset
 from uwlpd.store.lock import acquire_lock
 from uwlpd.store.opening import check_color_codec, read_color_codec
+from uwlpd.store.remote import StorageOptions, options_dict, url_to_fs
 from uwlpd.store.writer import DatasetWriter
 
 logger = logging.getLogger(__name__)
@@ -69,6 +68,7 @@ def convert_dataset(
     source: str | os.PathLike[str], destination: str | os.PathLike[str], *,
     format: str | None = None, progress: Callable[[str], None] | None = None, wait_s: float = 0.0,
     overwrite: bool = False, color_codec: ColorCodec | str | None = None,
+    storage_options: StorageOptions | None = None,
 ) -> int:
     """Copy a dataset into a new one, arrays and attributes unchanged (color re-encoded on request).
 
@@ -95,6 +95,8 @@ def convert_dataset(
         color_codec: how ``destination`` stores color (``"jpeg:95"``). Default: as the source does,
             for a Zarr destination; lossless for HDF5, which holds only lossless color (the source's
             decoded pixels, exactly).
+        storage_options: of the fsspec file system of a remote ``source`` or ``destination``
+            (:mod:`uwlpd.store.remote`); never logged.
 
     Returns:
         The number of trials copied. On failure nothing is left at ``destination``.
@@ -110,8 +112,10 @@ def convert_dataset(
     kind = format or detect_format(destination, for_create=True)
     if color_codec is not None:
         check_color_codec(parse_color_codec(color_codec), kind, destination)
-    with acquire_lock(destination, wait_s=wait_s), open_dataset(source) as src:
-        replace = backend_class(kind).exists(destination)
+    so = options_dict(storage_options)
+    with acquire_lock(destination, wait_s=wait_s, storage_options=so), \
+            open_dataset(source, storage_options=so) as src:
+        replace = backend_class(kind).exists(destination, storage_options=so)
         if replace:
             _check_replaceable(source, destination, overwrite)
         codec = parse_color_codec(color_codec) if color_codec is not None else \
@@ -121,14 +125,15 @@ def convert_dataset(
                     ", replacing the existing dataset" if replace else "")
         if kind == "zarr" and not is_remote(destination):
             return _convert_staged(src, local_path(destination), progress, replace, codec)
-        writer = DatasetWriter.create(destination, src.info, format=kind, overwrite=replace, color_codec=codec)
+        writer = DatasetWriter.create(destination, src.info, format=kind, overwrite=replace, color_codec=codec,
+                                      storage_options=so)
         try:
             with writer:
                 writer.backend.set_root_attrs(_root_attrs(src, codec))
                 return copy_trials(src, writer, progress=progress)
         except BaseException:
             if kind == "zarr":
-                fs, path = fsspec.core.url_to_fs(destination)
+                fs, path = url_to_fs(destination, so)
                 if fs.exists(path):
                     fs.rm(path, recursive=True)
             raise
