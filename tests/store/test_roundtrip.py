@@ -15,6 +15,7 @@ import uwlpd
 from uwlpd.errors import DatasetExistsError
 from uwlpd.meta.dataset import DatasetInfo
 from uwlpd.store.convert import convert_dataset
+from uwlpd.store.hdf5_backend import SCALE_ATTRS
 
 from ..conftest import make_robot, make_sim
 from .test_conformance import calibration_meta
@@ -39,7 +40,7 @@ def zarr_tree(path: Path) -> dict[str, Any]:
     out: dict[str, Any] = {"/": dict(root.attrs)}
     for name, node in root.members(max_depth=None):
         if isinstance(node, zarr.Array):
-            out[name] = (dict(node.attrs), str(node.dtype), node[...])
+            out[name] = (dict(node.attrs), str(node.dtype), node[...], tuple(node.metadata.dimension_names or ()))
         else:
             out[name] = dict(node.attrs)
     return out
@@ -48,7 +49,7 @@ def zarr_tree(path: Path) -> dict[str, Any]:
 def h5_tree(path: Path) -> dict[str, Any]:
     """The same, read with plain h5py, decoding the JSON-encoded attributes."""
     def attrs(obj: Any) -> dict[str, Any]:
-        raw = dict(obj.attrs)
+        raw = {k: v for k, v in obj.attrs.items() if k not in SCALE_ATTRS}
         encoded = json.loads(raw.pop("uwlpd_json_attrs", "[]"))
         return {k: (json.loads(v) if k in encoded else (v.item() if isinstance(v, np.generic) else v))
                 for k, v in raw.items()}
@@ -58,7 +59,11 @@ def h5_tree(path: Path) -> dict[str, Any]:
         out["/"] = attrs(f)
 
         def visit(name: str, obj: Any) -> None:
-            out[name] = (attrs(obj), str(obj.dtype), obj[...]) if isinstance(obj, h5py.Dataset) else attrs(obj)
+            if not isinstance(obj, h5py.Dataset):
+                out[name] = attrs(obj)
+            elif not h5py.h5ds.is_scale(obj.id):  # dimension scales name the axes (below), they hold no data
+                dims = tuple(next((sc.name.rsplit("/", 1)[-1] for sc in dim.values()), "") for dim in obj.dims)
+                out[name] = (attrs(obj), str(obj.dtype), obj[...], dims)
 
         f.visititems(visit)
     return out
@@ -71,6 +76,7 @@ def assert_same_tree(a: dict[str, Any], b: dict[str, Any]) -> None:
             assert a[key][0] == b[key][0], key
             assert a[key][1] == b[key][1], key
             np.testing.assert_array_equal(a[key][2], b[key][2], err_msg=key)
+            assert a[key][3] == b[key][3], key  # the same dimension names
         else:
             assert _without_record(a[key]) == _without_record(b[key]), key
             assert _record_core(a[key]) == _record_core(b[key]), key

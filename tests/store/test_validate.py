@@ -33,6 +33,8 @@ def test_good_dataset_validates(good: Path) -> None:
 
 def test_problems_are_listed_and_named(good: Path) -> None:
     root = zarr.open_group(good, mode="r+")
+    depth_json = good / "trials" / "r1" / "depth" / "zarr.json"
+    committed_bytes = depth_json.stat().st_size
     del root["trials/r0/labels/valid"]
     root["trials/r1"].attrs["calibration_id"] = "missing-cal"
     root["trials/r1/depth"].attrs["units"] = "m"
@@ -44,7 +46,9 @@ def test_problems_are_listed_and_named(good: Path) -> None:
     assert f"{trials}/r0/labels/valid/c/0/0/0: missing; trials/r0 was committed with it" in text
     assert "trial 'r0': array(s) 'labels/valid' were committed but are missing" in text
     assert f"{trials}/r1/zarr.json: the metadata of trial 'r1' differs from what was committed" in text
-    assert f"{trials}/r1/depth/zarr.json: 1463 bytes, but trials/r1 was committed with 1464 bytes" in text
+    assert committed_bytes - depth_json.stat().st_size == 1  # "mm" -> "m"
+    assert (f"{trials}/r1/depth/zarr.json: {depth_json.stat().st_size} bytes, but trials/r1 was committed with "
+            f"{committed_bytes} bytes") in text
     assert "trial 'r1': calibration_id 'missing-cal' is not in the dataset" in text
     assert "trial 'r1': array 'depth' attribute units is 'm', expected 'mm'" in text
     assert ("catalog/zarr.json: the catalog row of trial 'r1' differs from the trial's metadata in "

@@ -37,6 +37,40 @@ LIBVER = ("v108", "latest")
 """Lowest HDF5 file format that stores attributes larger than 64 KiB (the catalog)."""
 
 
+SCALE_NOTE = "This is a netCDF dimension but not a netCDF variable."
+"""The ``NAME`` of a dimension scale that is only a dimension (netCDF-4), followed by its size."""
+
+
+SCALE_ATTRS = frozenset({"DIMENSION_LIST", "REFERENCE_LIST", "CLASS", "NAME", "DIMENSION_LABELS", "_Netcdf4Dimid"})
+"""Attributes HDF5 dimension scales keep on the arrays and scales (no metadata of the dataset)."""
+
+
+def attach_scales(group: h5py.Group, dataset: h5py.Dataset, names: tuple[str, ...]) -> None:
+    """Name the axes of ``dataset`` by dimension scales of ``group`` (format 1.4), made on first use.
+
+    netCDF-4 readers (h5netcdf, netCDF4, xarray) then see named dimensions instead of
+    ``phony_dim_*``. A name already used for an axis of another size leaves that axis unnamed.
+    """
+    for axis, (name, size) in enumerate(zip(names, dataset.shape, strict=True)):
+        scale = group.get(name)
+        if scale is None:
+            scale = group.create_dataset(name, shape=(size,), dtype=np.float32)
+            scale.make_scale(f"{SCALE_NOTE}{size:10d}")
+        if isinstance(scale, h5py.Dataset) and h5py.h5ds.is_scale(scale.id) and scale.shape == (size,):
+            dataset.dims[axis].attach_scale(scale)
+
+
+def _detach_scales(dataset: h5py.Dataset) -> None:
+    for dim in dataset.dims:
+        for scale in list(dim.values()):
+            dim.detach_scale(scale)
+
+
+def is_scale(obj: Any) -> bool:
+    """Whether ``obj`` is a dimension scale (which names axes and is no array of the dataset)."""
+    return isinstance(obj, h5py.Dataset) and bool(h5py.h5ds.is_scale(obj.id))
+
+
 def encode_attrs(obj: h5py.HLObject, attrs: JSONDict) -> None:
     """Replace the attributes of ``obj`` with ``attrs`` (see the module docstring)."""
     obj.attrs.clear()
@@ -58,7 +92,7 @@ def decode_attrs(obj: h5py.HLObject) -> JSONDict:
         CorruptDataError: an attribute cannot be read or is not the JSON it should be.
     """
     try:
-        raw = dict(obj.attrs)
+        raw = {key: obj.attrs[key] for key in obj.attrs if key not in SCALE_ATTRS}
     except (OSError, KeyError, ValueError, TypeError) as exc:
         raise _bad_attr(obj, "", exc) from None
     encoded = set(_json(obj, JSON_ATTRS, raw.pop(JSON_ATTRS))) if JSON_ATTRS in raw else set()
@@ -139,9 +173,11 @@ class Hdf5Array:
 class Hdf5GroupWriter(GroupWriter):
     """Writes one group inside the session's temporary file."""
 
-    def __init__(self, file: h5py.File, parent: str, name: str, overwrite: bool) -> None:
+    def __init__(self, file: h5py.File, parent: str, name: str, overwrite: bool, scales: bool = True) -> None:
         self._file = file
+        self._scales = scales
         self._codecs: dict[str, Codec] = {}
+        self._names: dict[str, tuple[str, ...]] = {}
         self._final = f"{parent}/{name}"
         self._overwrite = overwrite
         self._path = f"{parent}/{PARTIAL_PREFIX}{name}-{uuid.uuid4().hex[:12]}"
@@ -156,8 +192,16 @@ class Hdf5GroupWriter(GroupWriter):
                 fillvalue=0, **hdf5_filters(spec.codec, spec.dtype),
             )
         encode_attrs(dataset, attrs)
+        if self._scales:
+            attach_scales(self._group, dataset, spec.dimension_names())
         self._codecs[spec.name] = spec.codec
+        self._names[spec.name] = spec.dimension_names()
         return dataset
+
+    @property
+    def names(self) -> dict[str, tuple[str, ...]]:
+        """The dimension names of each array created so far, by name."""
+        return dict(self._names)
 
     @property
     def path(self) -> str:
@@ -196,7 +240,7 @@ class Hdf5GroupUpdater(GroupWriter):
     def __init__(self, file: h5py.File, parent: str, name: str) -> None:
         self._file = file
         self._final = f"{parent}/{name}"
-        self._stage = Hdf5GroupWriter(file, parent, name, overwrite=True)
+        self._stage = Hdf5GroupWriter(file, parent, name, overwrite=True, scales=False)
 
     def create_array(self, spec: ArraySpec, shape: tuple[int, ...], attrs: JSONDict) -> Any:
         return self._stage.create_array(spec, shape, attrs)
@@ -207,12 +251,14 @@ class Hdf5GroupUpdater(GroupWriter):
         entries = dict(record.get("arrays") or {}) if isinstance(record, dict) else {}
         for name, codec in self._stage.codecs.items():
             if name in group:
+                _detach_scales(group[name])
                 del group[name]
             parent = name.rsplit("/", 1)[0] if "/" in name else ""
             if parent:
                 group.require_group(parent)
             self._file.move(f"{self._stage.path}/{name}", f"{self._final}/{name}")
             dataset = group[name]
+            attach_scales(group, dataset, self._stage.names[name])
             entries[name] = records.array_entry(dataset.shape, dataset.dtype, codec, **_storage(dataset))
         self._stage.abort()
         encode_attrs(group, {**attrs, COMPLETE_ATTR: True, COMMIT_ATTR: records.make_record(attrs, entries)})
@@ -317,7 +363,7 @@ class Hdf5Backend(Backend):
         found: dict[str, ArrayHandle] = {}
 
         def visit(name: str, obj: Any) -> None:
-            if isinstance(obj, h5py.Dataset):
+            if isinstance(obj, h5py.Dataset) and not is_scale(obj):
                 found[name] = Hdf5Array(obj)
 
         node.visititems(visit)

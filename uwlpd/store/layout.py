@@ -92,6 +92,18 @@ class ArraySpec:
     per_frame: bool = True
     description: str = ""
     attrs: Mapping[str, object] = field(default_factory=dict)
+    names: tuple[str, ...] | None = None
+    """Dimension names (``None``: :data:`DIM_NAMES` of ``dims``)."""
+
+    def dimension_names(self) -> tuple[str, ...]:
+        """The name of each axis (Zarr ``dimension_names``, HDF5 dimension scales, xarray dims).
+
+        >>> TRIAL_ARRAYS["thermal"].dimension_names()
+        ('frame', 'thermal_y', 'thermal_x')
+        """
+        if self.names is not None:
+            return self.names
+        return tuple(DIM_NAMES.get(d, str(d)) for d in self.dims)
 
     def default_attrs(self) -> dict[str, object]:
         """Attributes every array of this spec carries."""
@@ -139,33 +151,56 @@ FRAME_INDEX_COLUMNS = ("time_ns", "liquid_px", "valid_px", "onset", "depth_resid
 FRAME_INDEX_NULL = -1
 """A value :data:`FRAME_INDEX` does not have (no ``labels/valid``, residuals not recorded)."""
 
+DIM_NAMES: dict[str | int, str] = {"T": "frame", "H": "y", "W": "x", "h": "thermal_y", "w": "thermal_x",
+                                   "N": "point", 3: "channel", 2: "xy"}
+"""Dimension name of each symbolic axis (format 1.4; before, thermal's axes were also ``y``, ``x``)."""
+
+TIME_UNITS = "nanoseconds since 1970-01-01"
+"""CF time units of ``time_ns`` (format 1.4): xarray decodes it to exact ``datetime64[ns]``."""
+LEGACY_UNITS: dict[str, tuple[str, ...]] = {"time_ns": ("ns",)}
+"""Units attributes arrays carried before, still valid (``time_ns`` before 1.4: ``ns``)."""
+TIME_COORDINATE = {"coordinates": "time_ns"}
+"""CF: the per-frame arrays of a trial name ``time_ns`` as their time coordinate."""
+
+
+def _flags(*meanings: str) -> dict[str, object]:
+    """CF flag attributes of a label array whose value ``i`` means ``meanings[i]``."""
+    return {"flag_values": list(range(len(meanings))), "flag_meanings": " ".join(meanings)}
+
+
 _U8 = np.dtype(np.uint8)
 _U16 = np.dtype(np.uint16)
 
 TRIAL_ARRAYS: dict[str, ArraySpec] = {
     spec.name: spec
     for spec in (
-        ArraySpec("time_ns", np.dtype(np.int64), ("T",), "ns", SMALL, per_frame=False,
-                  description="color-clock stamp of each frame, ns since the Unix epoch"),
+        ArraySpec("time_ns", np.dtype(np.int64), ("T",), TIME_UNITS, SMALL, per_frame=False,
+                  description="color-clock stamp of each frame, ns since the Unix epoch",
+                  attrs={"standard_name": "time", "calendar": "proleptic_gregorian"}),
         ArraySpec("color", _U8, ("T", "H", "W", 3), None, FAST,
-                  description="color image, RGB channel order"),
+                  description="color image, RGB channel order", attrs=TIME_COORDINATE),
         ArraySpec("depth", _U16, ("T", "H", "W"), "mm", FAST_WORDS,
-                  description="depth registered to color, 0 = no reading"),
+                  description="depth registered to color, 0 = no reading", attrs=TIME_COORDINATE),
         ArraySpec("thermal", _U16, ("T", "h", "w"), None, WORDS,
                   description="raw thermal counts in the thermal camera's pixels; "
-                              "deg C = counts * scale_factor + add_offset"),
+                              "deg C = counts * scale_factor + add_offset", attrs=TIME_COORDINATE),
         ArraySpec("labels/liquid", _U8, ("T", "H", "W"), None, MASKS,
-                  description="1 where liquid is visible (detection target)"),
+                  description="1 where liquid is visible (detection target)",
+                  attrs=_flags("no_liquid", "liquid")),
         ArraySpec("labels/liquid_all", _U8, ("T", "H", "W"), None, MASKS,
-                  description="1 where liquid is, occluded or not (simulated data, tracking target)"),
+                  description="1 where liquid is, occluded or not (simulated data, tracking target)",
+                  attrs=_flags("no_liquid", "liquid")),
         ArraySpec("labels/objects", _U8, ("T", "H", "W"), None, MASKS,
-                  description="object on top: 0 none, 1 source, 2 target, 3 liquid (simulated data)"),
+                  description="object on top: 0 none, 1 source, 2 target, 3 liquid (simulated data)",
+                  attrs=_flags("none", "source", "target", "liquid")),
         ArraySpec("labels/valid", _U8, ("T", "H", "W"), None, MASKS,
-                  description="1 where the thermal camera sees the pixel"),
+                  description="1 where the thermal camera sees the pixel",
+                  attrs=_flags("unseen", "seen")),
         ArraySpec(FRAME_INDEX, np.dtype(np.int64), ("T", len(FRAME_INDEX_COLUMNS)), None, SMALL, per_frame=False,
                   description="the frame index: one row per frame, columns named by the columns attribute, "
                               "-1 where a value was not recorded (docs/format.md)",
-                  attrs={"columns": list(FRAME_INDEX_COLUMNS), "null_value": FRAME_INDEX_NULL}),
+                  attrs={"columns": list(FRAME_INDEX_COLUMNS), "null_value": FRAME_INDEX_NULL},
+                  names=("frame", "frame_index_column")),
     )
 }
 """Every array a trial may hold, by name."""

@@ -227,7 +227,7 @@ def _attr_problems(trial_id: str, name: str, array: ArrayHandle) -> list[str]:
         return []
     attrs = array.attrs
     problems = []
-    if spec.units is not None and attrs.get("units") != spec.units:
+    if spec.units is not None and attrs.get("units") not in (spec.units, *layout.LEGACY_UNITS.get(name, ())):
         problems.append(
             f"trial {trial_id!r}: array {name!r} attribute units is {attrs.get('units')!r}, expected {spec.units!r}"
         )

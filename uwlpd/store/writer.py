@@ -379,8 +379,10 @@ def _copy_blocks(source: Any, target: Any, shape: tuple[int, ...]) -> None:
 
 def _cache_spec(name: str, source: Any) -> layout.ArraySpec:
     dims: tuple[str | int, ...] = ("T", *(f"d{i}" for i in range(1, len(source.shape))))
+    leaf = name.rsplit("/", 1)[-1]  # axes of their own: derived arrays of other shapes never clash
+    names = ("frame", *(f"{leaf}_{i}" for i in range(1, len(source.shape))))
     return layout.ArraySpec(name, np.dtype(source.dtype), dims, None, layout.WORDS,
-                            description="derived data (cache)")
+                            description="derived data (cache)", names=names)
 
 
 def _time_problems(trial_id: str, time_ns: Any) -> list[str]:

@@ -47,8 +47,6 @@ from uwlpd.store.zarr_direct import ShardLayout, shard_layout, write_shard
 
 numcodecs.blosc.use_threads = False
 
-_DIM_NAMES = {"T": "frame", "H": "y", "W": "x", "h": "y", "w": "x", "N": "point", 3: "channel", 2: "xy"}
-
 
 def worker_count() -> int:
     """Threads used to encode shards: the CPUs this process may run on."""
@@ -226,7 +224,6 @@ class ZarrGroupWriter(GroupWriter):
             del self._entries[spec.name]
             for rel in [r for r in self._sums if r.startswith(f"{spec.name}/")]:
                 del self._sums[rel]
-        dims = [_DIM_NAMES.get(d, str(d)) for d in spec.dims]
         compressor = zarr_compressor(spec.codec)
         array = self._group.create_array(
             spec.name,
@@ -237,7 +234,7 @@ class ZarrGroupWriter(GroupWriter):
             compressors=[c for c in (compressor, Crc32cCodec()) if c is not None],  # every chunk checksummed
             fill_value=0,
             attributes=attrs,
-            dimension_names=dims,
+            dimension_names=list(spec.dimension_names()),
         )
         self._entries[spec.name] = records.array_entry(shape, spec.dtype, spec.codec)
         layout = shard_layout(array) if self._local and spec.per_frame else None
