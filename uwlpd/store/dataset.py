@@ -182,6 +182,22 @@ class Trial:
             )
         return radiometry.celsius(self.thermal[frames])
 
+    def to_xarray(self, decode: bool = True) -> Any:
+        """The trial as a lazily read :class:`xarray.Dataset` (needs ``pip install 'uwlpd[xarray]'``).
+
+        Dimensions ``frame, y, x`` (+ ``channel``) for color-space arrays and ``frame, thermal_y,
+        thermal_x`` for raw thermal, ``time_ns`` the time coordinate; labels and ``cache/`` arrays are
+        variables by their leaf name (``liquid``, ``valid``, ``frame_index``). With ``decode`` (CF
+        decoding): thermal in deg C (float64; relative radiometry stays counts) and ``time_ns`` as
+        exact ``datetime64[ns]``; without it, the stored values and attributes.
+
+        Raises:
+            MissingDependencyError: xarray is not installed.
+        """
+        from uwlpd.store.xarray_view import trial_dataset
+
+        return trial_dataset(self, decode=decode)
+
     def __repr__(self) -> str:
         return f"<Trial {self.id} {self.domain} frames={len(self)}>"
 
