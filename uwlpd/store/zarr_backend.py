@@ -49,8 +49,6 @@ from uwlpd.store.zarr_direct import ShardLayout, copy_shard, shard_layout, write
 
 numcodecs.blosc.use_threads = False
 
-_DIM_NAMES = {"T": "frame", "H": "y", "W": "x", "h": "y", "w": "x", "N": "point", 3: "channel", 2: "xy"}
-
 
 def worker_count() -> int:
     """Threads used to encode shards: the CPUs this process may run on."""
@@ -250,7 +248,6 @@ class ZarrGroupWriter(GroupWriter):
             del self._entries[spec.name]
             for rel in [r for r in self._sums if r.startswith(f"{spec.name}/")]:
                 del self._sums[rel]
-        dims = [_DIM_NAMES.get(d, str(d)) for d in spec.dims]
         image = spec.image_codec
         compressor = zarr_compressor(spec.codec) if image is None else None
         array = self._group.create_array(
@@ -263,7 +260,7 @@ class ZarrGroupWriter(GroupWriter):
             compressors=[c for c in (compressor, Crc32cCodec()) if c is not None],  # every chunk checksummed
             fill_value=0,
             attributes=attrs,
-            dimension_names=dims,
+            dimension_names=list(spec.dimension_names()),
         )
         self._entries[spec.name] = records.array_entry(shape, spec.dtype, spec.codec) if image is None else \
             records.array_entry(shape, spec.dtype, Codec(image.kind, image.quality or 0, "noshuffle"),
