@@ -20,7 +20,8 @@ from .conftest import SPLITS, robot, write_dataset
 
 def test_release_layout_and_manifest(release: Path, dataset: Path) -> None:
     names = sorted(p.name for p in release.iterdir())
-    assert names == ["README.md", "croissant.json", "dataset.zarr", "frames.parquet", "manifest.json", "trials.csv"]
+    assert names == ["README.md", "croissant.json", "dataset.zarr", "frames.parquet", "manifest.json",
+                     "splits.parquet", "trials.csv", "trials.parquet"]
     manifest = read_manifest(release)
     assert (manifest.version, manifest.format_version, manifest.store) == ("1.0.0", "1.4", "dataset.zarr")
     assert manifest.uwlpd_version == uwlpd.__version__ and manifest.parent is None

@@ -9,7 +9,9 @@ Layout of a release (``docs/releases.md``)::
     RELEASE/
       dataset.zarr/ | dataset.h5   the dataset store, content version set to the release's
       trials.csv                   the catalog, one row per trial
+      trials.parquet               the same table, typed (Catalog.to_arrow)
       frames.parquet               the frame table, one row per frame (trial_id, frame, frame fields)
+      splits.parquet               the trials of each split, one row per (split, trial_id)
       README.md                    dataset card
       croissant.json               Croissant 1.0 JSON-LD with RAI fields
       site/                        with ``site=``: the dataset browser (``uwlpd browse``), linked from the card
@@ -40,7 +42,9 @@ from uwlpd.release.manifest import (
     FRAMES_TABLE_NAME,
     MANIFEST_NAME,
     SITE_NAME,
+    SPLITS_TABLE_NAME,
     STORE_NAMES,
+    TRIALS_PARQUET_NAME,
     TRIALS_TABLE_NAME,
     ParentRelease,
     ReleaseManifest,
@@ -50,7 +54,7 @@ from uwlpd.release.manifest import (
     semver_key,
 )
 from uwlpd.release.reading import read_manifest_bytes, release_tree, store_url
-from uwlpd.release.splits import resolve_splits
+from uwlpd.release.splits import resolve_splits, write_split_table
 from uwlpd.release.staging import output_lock, remove_stale_staging, staging_path, write_atomic
 from uwlpd.release.summary import ReleaseSummary, summarize, trials_csv
 from uwlpd.release.verify import verify_release
@@ -183,6 +187,8 @@ def _build_in(tmp: Path, job: _Job) -> ReleaseManifest:
             changes = diff.lines()
         summary = summarize(ds, manifest.splits, store, changes)
         ds.frames.all().to_parquet(tmp / FRAMES_TABLE_NAME)
+        ds.catalog.to_parquet(tmp / TRIALS_PARQUET_NAME)
+        summary.split_rows = write_split_table(tmp / SPLITS_TABLE_NAME, manifest.splits, ds.catalog)
     if job.site is not None:
         job.site(tmp / store, tmp / SITE_NAME)
         summary.site = f"{SITE_NAME}/index.html"
@@ -197,10 +203,11 @@ def _build_in(tmp: Path, job: _Job) -> ReleaseManifest:
 
 
 def _write_documents(tmp: Path, summary: ReleaseSummary) -> None:
-    """``trials.csv``, the card, and the Croissant file that describes both."""
+    """``trials.csv``, the card, and the Croissant file that describes them and the Parquet tables."""
     (tmp / TRIALS_TABLE_NAME).write_bytes(trials_csv(summary.rows))
     (tmp / CARD_NAME).write_text(render_card(summary))
-    described = hash_files(FileTree.at(tmp), [TRIALS_TABLE_NAME, CARD_NAME], progress=False)
+    names = [TRIALS_TABLE_NAME, TRIALS_PARQUET_NAME, FRAMES_TABLE_NAME, SPLITS_TABLE_NAME, CARD_NAME]
+    described = hash_files(FileTree.at(tmp), names, progress=False)
     (tmp / CROISSANT_NAME).write_bytes(croissant_bytes(render_croissant(summary, described)))
 
 

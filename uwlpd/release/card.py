@@ -2,9 +2,20 @@
 
 from __future__ import annotations
 
+from typing import Any
+
+import yaml
+
 from uwlpd import __version__
 from uwlpd.meta.version import FORMAT_VERSION
-from uwlpd.release.manifest import CROISSANT_NAME, MANIFEST_NAME, TRIALS_TABLE_NAME
+from uwlpd.release.manifest import (
+    CROISSANT_NAME,
+    FRAMES_TABLE_NAME,
+    MANIFEST_NAME,
+    SPLITS_TABLE_NAME,
+    TRIALS_PARQUET_NAME,
+    TRIALS_TABLE_NAME,
+)
 from uwlpd.release.summary import LABELLING, LIMITATIONS, USE_CASES, ReleaseSummary, data_collection
 
 
@@ -32,12 +43,53 @@ def render_card(summary: ReleaseSummary) -> str:
     return "\n\n".join(sections) + "\n"
 
 
-def _front_matter(summary: ReleaseSummary) -> str:
+HUB_SPLIT = "full"
+"""The one Hugging Face split of each table config: the whole table (the release's own splits are
+subsets of trials, listed in the ``splits`` config)."""
+
+TAGS = ["robotics", "liquid", "pouring", "rgb-d", "thermal", "segmentation"]
+
+_SIZE_CATEGORIES = [(1_000, "n<1K"), (10_000, "1K<n<10K"), (100_000, "10K<n<100K"), (1_000_000, "100K<n<1M"),
+                    (10_000_000, "1M<n<10M"), (100_000_000, "10M<n<100M"), (1_000_000_000, "100M<n<1B")]
+
+
+def size_category(frames: int) -> str:
+    """The Hugging Face ``size_categories`` value for a dataset of ``frames`` frames (its samples).
+
+    >>> size_category(999), size_category(1000), size_category(4_554_900)
+    ('n<1K', '1K<n<10K', '1M<n<10M')
+    """
+    return next((name for limit, name in _SIZE_CATEGORIES if frames < limit), "n>1B")
+
+
+def hub_configs(summary: ReleaseSummary) -> list[dict[str, Any]]:
+    """The card's ``configs``: one per Parquet table, each a single split :data:`HUB_SPLIT`;
+    ``trials`` is the default. ``splits`` is left out of a release without splits (its table is empty)."""
+    tables = {"trials": TRIALS_PARQUET_NAME, "frames": FRAMES_TABLE_NAME}
+    if summary.split_rows:
+        tables["splits"] = SPLITS_TABLE_NAME
+    configs: list[dict[str, Any]] = []
+    for name, path in tables.items():
+        config: dict[str, Any] = {"config_name": name, "data_files": [{"split": HUB_SPLIT, "path": path}]}
+        if name == "trials":
+            config["default"] = True
+        configs.append(config)
+    return configs
+
+
+def front_matter(summary: ReleaseSummary) -> dict[str, Any]:
+    """The card's YAML metadata (Hugging Face dataset card fields)."""
     info = summary.info
-    return "\n".join([
-        "---", f"pretty_name: {info.name}", f"version: {info.version}", f"license: {info.license.lower()}",
-        "tags: [robotics, liquid, pouring, rgb-d, thermal, segmentation]", "---",
-    ])
+    return {
+        "pretty_name": info.name, "version": info.version, "license": info.license.lower(),
+        "task_categories": ["image-segmentation"], "size_categories": [size_category(summary.frames)],
+        "tags": TAGS, "configs": hub_configs(summary),
+    }
+
+
+def _front_matter(summary: ReleaseSummary) -> str:
+    text = yaml.safe_dump(front_matter(summary), sort_keys=False, allow_unicode=True, width=1000)
+    return f"---\n{text}---"
 
 
 def _facts(summary: ReleaseSummary) -> str:
@@ -59,7 +111,9 @@ def _contents(summary: ReleaseSummary) -> str:
     lines = [
         "## Contents", "",
         f"{len(summary.rows)} trials ({by_domain['robot']} robot, {by_domain['sim']} simulated), "
-        f"{summary.frames} frames. Every trial is listed with its variables in `{TRIALS_TABLE_NAME}`.",
+        f"{summary.frames} frames. Every trial is listed with its variables in `{TRIALS_TABLE_NAME}` "
+        f"(typed: `{TRIALS_PARQUET_NAME}`), every frame with its frame index fields in `{FRAMES_TABLE_NAME}`, "
+        f"and the trials of each split in `{SPLITS_TABLE_NAME}`.",
     ]
     for domain, variables in summary.counts.items():
         lines += ["", f"### {domain.capitalize()} trials by variable", "", "| variable | values (trials) |",
@@ -97,6 +151,14 @@ def _loading(summary: ReleaseSummary) -> str:
         f'ids = split_trial_ids("RELEASE", "{split}")',
         "trial = ds.trials[ids[0]]", "frames = trial.color[0:32]      # (32, H, W, 3) uint8 RGB",
         "liquid = trial.labels.liquid[0:32]", "```", "",
+        "The tables load with Hugging Face `datasets` (configs "
+        + ", ".join(f"`{c['config_name']}`" for c in hub_configs(summary))
+        + f"; `trials` is the default; each has one split, `{HUB_SPLIT}`; the images stay in the store):", "",
+        "```python", "from datasets import load_dataset", "",
+        f'frames = load_dataset("RELEASE", "frames", split="{HUB_SPLIT}")  # one row per frame',
+        *([f'members = load_dataset("RELEASE", "splits", split="{HUB_SPLIT}")  # split, trial_id']
+          if summary.split_rows else []),
+        "```", "",
         "Check a download with `uwlpd release verify RELEASE` (every file's sha256 is in "
         f"`{MANIFEST_NAME}`); "
         f"`{CROISSANT_NAME}` describes the release in Croissant 1.0 JSON-LD.",

@@ -1,7 +1,10 @@
 """Croissant 1.0 JSON-LD (``croissant.json``) of a release, with the Responsible-AI fields.
 
-The trial record set reads ``trials.csv`` (one row per trial, its variables and metadata), so
-any Croissant loader lists the trials; the dataset store is a FileSet whose per-file sha256
+Three record sets read the release's Parquet tables, typed from their columns (``sc:Integer``,
+``sc:Float``, ``sc:Boolean``, ``sc:Text``): ``trials`` (``trials.parquet``, one row per trial, its
+variables and metadata), ``frames`` (``frames.parquet``, one row per frame) and ``split_trials``
+(``splits.parquet``, the trials of each split); ``splits`` holds each split's query inline. So any
+Croissant loader lists trials and frames. The dataset store is a FileSet whose per-file sha256
 are in ``manifest.json``. The RAI fields describe the data collection and the automatic
 thermal labelling with the parameters the trials record.
 """
@@ -11,7 +14,14 @@ from __future__ import annotations
 import json
 from typing import Any
 
-from uwlpd.release.manifest import CARD_NAME, TRIALS_TABLE_NAME, FileEntry
+from uwlpd.release.manifest import (
+    CARD_NAME,
+    FRAMES_TABLE_NAME,
+    SPLITS_TABLE_NAME,
+    TRIALS_PARQUET_NAME,
+    TRIALS_TABLE_NAME,
+    FileEntry,
+)
 from uwlpd.release.summary import (
     LABELLING,
     LIMITATIONS,
@@ -20,7 +30,8 @@ from uwlpd.release.summary import (
     data_collection,
     table_columns,
 )
-from uwlpd.store.catalog import Scalar
+from uwlpd.store.frame_table import FRAME_FIELDS
+from uwlpd.store.tables import ColumnType, column_type
 
 CONFORMS_TO = "http://mlcommons.org/croissant/1.0"
 
@@ -65,6 +76,23 @@ CONTEXT: dict[str, Any] = {
 """The standard Croissant 1.0 ``@context``."""
 
 STORE_FILESET = "store-files"
+PARQUET = "application/x-parquet"
+
+DATA_TYPES: dict[ColumnType, str] = {"bool": "sc:Boolean", "int": "sc:Integer", "float": "sc:Float",
+                                     "str": "sc:Text"}
+"""Croissant data type of each table column type."""
+
+FRAME_FIELD_TEXT = {
+    "frame": "Number of the frame in its trial (0-based).",
+    "time_ns": "Color timestamp of the frame, ns.",
+    "liquid_px": "Liquid pixels in the frame's label.",
+    "valid_px": "Pixels the thermal camera sees (labels/valid); null where the trial has no valid mask.",
+    "onset": "Whether the frame is at or after the trial's liquid onset.",
+    "depth_residual_ns": "Depth timestamp minus color timestamp, ns; null without depth.",
+    "thermal_residual_ns": "Thermal timestamp minus color timestamp, ns; null without thermal.",
+    "dropped_before": "Whether a frame was dropped just before this one.",
+    "dropped_after": "Whether a frame was dropped just after this one.",
+}
 
 
 def render_croissant(summary: ReleaseSummary, files: dict[str, FileEntry]) -> dict[str, Any]:
@@ -72,7 +100,7 @@ def render_croissant(summary: ReleaseSummary, files: dict[str, FileEntry]) -> di
 
     Args:
         summary: facts about the release.
-        files: sha256 and size of ``trials.csv`` and ``README.md`` (the FileObjects).
+        files: sha256 and size of the tables and ``README.md`` (the FileObjects).
     """
     info = summary.info
     doc: dict[str, Any] = {
@@ -89,7 +117,8 @@ def render_croissant(summary: ReleaseSummary, files: dict[str, FileEntry]) -> di
         "creator": [{"@type": "sc:Person", "name": a} for a in info.authors],
         "keywords": ["robotics", "liquid perception", "pouring", "RGB-D", "thermal imaging"],
         "distribution": _distribution(summary, files),
-        "recordSet": [_trial_record_set(summary), _splits_record_set(summary)],
+        "recordSet": [_trial_record_set(summary), _frame_record_set(), _splits_record_set(summary),
+                      _split_trials_record_set()],
     }
     doc.update(_rai(summary))
     if not doc["creator"]:
@@ -110,6 +139,12 @@ def _distribution(summary: ReleaseSummary, files: dict[str, FileEntry]) -> list[
     objects = [
         _file_object(TRIALS_TABLE_NAME, "text/csv", files[TRIALS_TABLE_NAME],
                      "One row per trial: its id, domain, experimental variables and metadata."),
+        _file_object(TRIALS_PARQUET_NAME, PARQUET, files[TRIALS_PARQUET_NAME],
+                     "The trial table of trials.csv as typed Parquet (nulls for missing fields)."),
+        _file_object(FRAMES_TABLE_NAME, PARQUET, files[FRAMES_TABLE_NAME],
+                     "One row per frame: trial_id, frame number and the frame index fields."),
+        _file_object(SPLITS_TABLE_NAME, PARQUET, files[SPLITS_TABLE_NAME],
+                     "One row per trial of each split: split name and trial_id."),
         _file_object(CARD_NAME, "text/markdown", files[CARD_NAME], "The dataset card."),
     ]
     encoding = "application/x-hdf5" if summary.store_format == "hdf5" else "application/x-zarr"
@@ -131,31 +166,48 @@ def _file_object(name: str, encoding: str, entry: FileEntry, description: str) -
     }
 
 
-def _data_type(values: list[Scalar]) -> str:
-    present = [v for v in values if v is not None]
-    if present and all(isinstance(v, bool) for v in present):
-        return "sc:Boolean"
-    if present and all(isinstance(v, int) and not isinstance(v, bool) for v in present):
-        return "sc:Integer"
-    if present and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in present):
-        return "sc:Float"
-    return "sc:Text"
+def _field(record_set: str, name: str, data_type: str, description: str, source: str) -> dict[str, Any]:
+    return {
+        "@type": "cr:Field", "@id": f"{record_set}/{name}", "name": name, "description": description,
+        "dataType": data_type, "source": {"fileObject": {"@id": source}, "extract": {"column": name}},
+    }
 
 
 def _trial_record_set(summary: ReleaseSummary) -> dict[str, Any]:
-    fields = []
-    for column in table_columns(summary.rows):
-        fields.append({
-            "@type": "cr:Field", "@id": f"trials/{column}", "name": column,
-            "description": f"Catalog field {column!r} of the trial.",
-            "dataType": _data_type([r.get(column) for r in summary.rows]),
-            "source": {"fileObject": {"@id": TRIALS_TABLE_NAME}, "extract": {"column": column}},
-        })
+    types = summary.types or {c: column_type([r.get(c) for r in summary.rows]) for c in table_columns(summary.rows)}
+    fields = [_field("trials", column, DATA_TYPES[kind], f"Catalog field {column!r} of the trial.",
+                     TRIALS_PARQUET_NAME) for column, kind in types.items()]
     return {
         "@type": "cr:RecordSet", "@id": "trials", "name": "trials",
         "description": f"One record per trial; its frames are the group trials/<trial_id> of the store "
                        f"{summary.store} (color, depth, thermal, labels/*).",
         "key": {"@id": "trials/trial_id"}, "field": fields,
+    }
+
+
+def _frame_record_set() -> dict[str, Any]:
+    trial = _field("frames", "trial_id", "sc:Text", "The frame's trial.", FRAMES_TABLE_NAME)
+    trial["references"] = {"field": {"@id": "trials/trial_id"}}
+    fields = [trial] + [_field("frames", name, DATA_TYPES[kind], FRAME_FIELD_TEXT[name], FRAMES_TABLE_NAME)
+                        for name, kind in FRAME_FIELDS.items()]
+    return {
+        "@type": "cr:RecordSet", "@id": "frames", "name": "frames",
+        "description": "One record per frame, in catalog order: the frame index (liquid and valid pixel "
+                       "counts, onset, sync residuals, dropped neighbours); its images are frame `frame` of "
+                       "the arrays of trials/<trial_id>.",
+        "key": [{"@id": "frames/trial_id"}, {"@id": "frames/frame"}], "field": fields,
+    }
+
+
+def _split_trials_record_set() -> dict[str, Any]:
+    split = _field("split_trials", "split", "sc:Text", "Name of the split.", SPLITS_TABLE_NAME)
+    split["references"] = {"field": {"@id": "splits/name"}}
+    trial = _field("split_trials", "trial_id", "sc:Text", "A trial of the split.", SPLITS_TABLE_NAME)
+    trial["references"] = {"field": {"@id": "trials/trial_id"}}
+    return {
+        "@type": "cr:RecordSet", "@id": "split_trials", "name": "split_trials",
+        "description": "The trials each split selects in this release (its query resolved).",
+        "key": [{"@id": "split_trials/split"}, {"@id": "split_trials/trial_id"}], "field": [split, trial],
     }
 
 

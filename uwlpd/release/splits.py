@@ -16,6 +16,7 @@ from uwlpd.errors import QueryError, SplitError
 from uwlpd.release.hashing import FileTree, storage_errors
 from uwlpd.release.manifest import MANIFEST_NAME, Split
 from uwlpd.release.reading import enclosing_release, read_manifest, store_url
+from uwlpd.store import tables
 from uwlpd.store.catalog import Catalog
 from uwlpd.store.dataset import Dataset, open_dataset
 
@@ -60,6 +61,33 @@ def resolve_splits(splits: Mapping[str, str], catalog: Catalog) -> dict[str, Spl
             raise SplitError(f"split {name!r}: {exc}") from None
         out[name] = Split(query=expression, trials=len(ids))
     return out
+
+
+SPLIT_TABLE_COLUMNS = ("split", "trial_id")
+"""Columns of ``splits.parquet``: the split's name and the id of one of its trials."""
+
+
+def split_members(splits: Mapping[str, Split], catalog: Catalog) -> dict[str, list[str]]:
+    """``{"split": [...], "trial_id": [...]}``: one row per trial of each split (splits by name,
+    trials in catalog order), the columns of ``splits.parquet``."""
+    names: list[str] = []
+    ids: list[str] = []
+    for name in sorted(splits):
+        selected = catalog.query(splits[name].query)
+        names += [name] * len(selected)
+        ids += selected
+    return {"split": names, "trial_id": ids}
+
+
+def write_split_table(path: str | os.PathLike[str], splits: Mapping[str, Split], catalog: Catalog) -> int:
+    """Write ``splits.parquet`` (:func:`split_members`, two string columns); returns its rows.
+
+    Raises:
+        MissingDependencyError: pyarrow is not installed (``pip install 'uwlpd[tables]'``).
+    """
+    members = split_members(splits, catalog)
+    tables.write_parquet(members, dict.fromkeys(SPLIT_TABLE_COLUMNS, "str"), path)
+    return len(members["trial_id"])
 
 
 def splits_from_args(items: Iterable[str]) -> dict[str, str]:

@@ -12,6 +12,7 @@ from uwlpd.release.manifest import Split
 from uwlpd.store import layout
 from uwlpd.store.catalog import Scalar
 from uwlpd.store.dataset import Dataset
+from uwlpd.store.tables import ColumnType
 
 ROBOT_COLLECTION = (
     "Real robot trials: a robot arm holding a source container (cup, bottle or mug) pre-filled with "
@@ -96,6 +97,9 @@ class ReleaseSummary:
         store_format: ``"zarr"`` or ``"hdf5"``.
         changes: lines describing the changes from the parent release.
         site: the dataset browser's entry page inside the release (``site/index.html``), if it has one.
+        types: catalog field -> its table type (``Catalog.types``), in column order: the types of
+            ``trials.parquet`` and of the Croissant trial fields.
+        split_rows: rows of ``splits.parquet`` (one per trial of each split).
     """
 
     info: DatasetInfo
@@ -109,6 +113,8 @@ class ReleaseSummary:
     store_format: str
     changes: list[str] = field(default_factory=list)
     site: str | None = None
+    types: dict[str, ColumnType] = field(default_factory=dict)
+    split_rows: int = 0
 
 
 def summarize(ds: Dataset, splits: dict[str, Split], store: str, changes: list[str]) -> ReleaseSummary:
@@ -129,7 +135,7 @@ def summarize(ds: Dataset, splits: dict[str, Split], store: str, changes: list[s
     return ReleaseSummary(
         info=ds.info, rows=list(ds.catalog.rows), counts=ds.counts(), frames=frames,
         labelling=labelling, steps=list(steps), splits=splits, store=store,
-        store_format=ds.format, changes=changes,
+        store_format=ds.format, changes=changes, types=dict(ds.catalog.types),
     )
 
 
