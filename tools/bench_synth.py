@@ -1,6 +1,6 @@
 """Benchmark: one 15 s synthetic robot trial (450 frames, three streams, full resolution) to MCAP.
 
-Target (issue 3): generation in <= 2x the trial's duration on the 2-core reference machine.
+Target: generation in <= 2x the trial's duration on the 2-core reference machine.
 Printed beside it, as a same-process baseline, the floor: writing the same number of frames
 (already rendered) to MCAP, i.e. the cost of encoding and compression alone.
 
