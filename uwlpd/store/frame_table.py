@@ -23,7 +23,7 @@ from uwlpd.store.catalog import Catalog
 from uwlpd.store.frame_query import FrameColumn, FrameEvaluator, Mask
 from uwlpd.store.query import compile_query
 from uwlpd.store.query_syntax import Expr
-from uwlpd.store.tables import ColumnType
+from uwlpd.store.tables import ColumnType, write_arrow_parquet
 
 FRAME_FIELDS: Final[dict[str, ColumnType]] = {
     "frame": "int", "time_ns": "int", "liquid_px": "int", "valid_px": "int", "onset": "bool",
@@ -204,16 +204,7 @@ class FrameSelection:
         Raises:
             MissingDependencyError: pyarrow is not installed (``pip install 'uwlpd[tables]'``).
         """
-        pq: Any = require("pyarrow.parquet", "tables")
-        table = self.to_arrow()
-        out = os.fspath(path)
-        partial = f"{out}.partial"
-        try:
-            pq.write_table(table, partial)
-            os.replace(partial, out)
-        finally:
-            if os.path.exists(partial):
-                os.remove(partial)
+        write_arrow_parquet(self.to_arrow(), path)
 
 
 def build_frame_table(catalog: Catalog, index_of: Callable[[str], tuple[np.ndarray, bool]],

@@ -114,7 +114,15 @@ def write_parquet(columns: Mapping[str, Sequence[Scalar]], types: Mapping[str, C
     Raises:
         MissingDependencyError: pyarrow is not installed (``pip install 'uwlpd[tables]'``).
     """
-    table = to_arrow(columns, types)
+    write_arrow_parquet(to_arrow(columns, types), path)
+
+
+def write_arrow_parquet(table: Any, path: str | os.PathLike[str]) -> None:
+    """Write a pyarrow table as one Parquet file: to ``<path>.partial``, then renamed into place.
+
+    Raises:
+        MissingDependencyError: pyarrow is not installed (``pip install 'uwlpd[tables]'``).
+    """
     pq: Any = require("pyarrow.parquet", "tables")
     out = os.fspath(path)
     partial = f"{out}.partial"
