@@ -11,19 +11,6 @@ from click.testing import CliRunner
 
 import uwlpd
 from uwlpd.cli.main import cli
-from uwlpd.meta.dataset import DatasetInfo
-
-from ..conftest import make_robot, make_sim
-
-
-@pytest.fixture
-def ds(tmp_path: Path, info: DatasetInfo) -> Path:
-    path = tmp_path / "c.zarr"
-    with uwlpd.create_dataset(path, info) as w:
-        w.add_trial(*make_robot("r0", source="mug", fill=60, motion="minimal"))
-        w.add_trial(*make_robot("r1", seed=1, source="cup", fill=90))
-        w.add_trial(*make_sim("s0"))
-    return path
 
 
 def run(*args: str) -> tuple[int, str, str]:
