@@ -17,9 +17,10 @@ $(STAMP): pyproject.toml tools/setup_system.sh
 
 setup: $(STAMP)
 
-# chromium (apt) for the browser tests; Playwright itself comes with the dev extra
+# chromium (apt) for the browser tests; Playwright itself comes with the dev extra. Where chromium
+# cannot be installed the browser tests skip (saying how to install it), so this step never fails.
 $(BROWSER_STAMP): $(STAMP) tools/setup_system.sh
-	bash tools/setup_system.sh --browser
+	bash tools/setup_system.sh --browser || echo "chromium not installed: the browser tests will skip" >&2
 	touch $(BROWSER_STAMP)
 
 demo: $(STAMP)
