@@ -49,6 +49,13 @@ def test_info_and_convert_on_s3_with_options(s3_endpoint: str, bucket: str, tmp_
     assert result.exit_code == 0, result.output
     with uwlpd.open_dataset(local) as ds:
         assert json.loads(result.output)["trials"] == len(ds.trial_ids)
+    result = runner.invoke(cli, ["validate", url, "--json", *flags])
+    assert result.exit_code == 0 and json.loads(result.output)["valid"] is True, result.output
+    assert json.loads(result.output)["trials"] == 2
+    result = runner.invoke(cli, ["query", url, 'trial_id == "r1"', "--format", "ids", *flags])
+    assert result.exit_code == 0 and result.output.split() == ["r1"], result.output
+    result = runner.invoke(cli, ["query", url, 'frame == 0', "--frames", "--format", "ids", *flags])
+    assert result.exit_code == 0 and result.output.splitlines() == ["r0 0", "r1 0"], result.output
     result = runner.invoke(cli, ["info", url, "-s", f"endpoint_url={s3_endpoint}", "-s", "skip_instance_cache=true"])
     assert result.exit_code == 1
     assert f"error: cannot access {url}" in result.output and "NoCredentialsError" in result.output

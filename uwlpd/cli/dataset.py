@@ -79,8 +79,10 @@ def info(dataset: str, as_json: bool, storage_options: dict[str, object]) -> Non
 @click.option("--frames", "frames", is_flag=True,
               help="Select frames instead of trials: EXPRESSION over frame fields (liquid_px, valid_px, onset, "
                    "...) and trial variables, e.g. 'liquid_px > 1000 and source == \"mug\"' (docs/query.md).")
+@storage_option_flags("a remote DATASET")
 @handle_errors
-def query(dataset: str, expression: str, fmt: str, as_json: bool, output: str | None, frames: bool) -> None:
+def query(dataset: str, expression: str, fmt: str, as_json: bool, output: str | None, frames: bool,
+          storage_options: dict[str, object]) -> None:
     """Print the trials of DATASET that match EXPRESSION, e.g. 'source == "mug" and fill >= 60'.
 
     CSV and Parquet have one column per catalog field, typed as docs/query.md says, and one row
@@ -92,9 +94,9 @@ def query(dataset: str, expression: str, fmt: str, as_json: bool, output: str | 
     if fmt == "parquet" and output is None:
         raise UserError("--format parquet writes a binary file: give it with -o FILE")
     if frames:
-        _query_frames(dataset, expression, fmt, output)
+        _query_frames(dataset, expression, fmt, output, storage_options)
         return
-    with open_dataset(dataset) as ds:
+    with open_dataset(dataset, storage_options=storage_options) as ds:
         selected = ds.catalog.subset(expression)
     if fmt == "parquet":
         assert output is not None
@@ -115,8 +117,9 @@ def _query_text(selected: Catalog, fmt: str) -> str:
     return f"{_table(rows)}\n({len(rows)} trial{'s' if len(rows) != 1 else ''})"
 
 
-def _query_frames(dataset: str, expression: str, fmt: str, output: str | None) -> None:
-    with open_dataset(dataset) as ds:
+def _query_frames(dataset: str, expression: str, fmt: str, output: str | None,
+                  storage_options: dict[str, object]) -> None:
+    with open_dataset(dataset, storage_options=storage_options) as ds:
         with progress_bar(total=len(ds.trial_ids), desc="frame index", unit="trial", leave=False) as bar:
             table = ds.frame_table(progress=lambda _tid: bar.update())
         selected = table.query(expression)
@@ -163,10 +166,11 @@ def _table(rows: Sequence[Mapping[str, object]], wanted: Sequence[str] = TABLE_C
 @click.option("--deep", is_flag=True, help="Also read and check every chunk of every array.")
 @click.option("--json", "as_json", is_flag=True,
               help="Print the report as a JSON object (docs/cli.md); the exit code is the same.")
+@storage_option_flags("a remote DATASET")
 @handle_errors
-def validate(dataset: str, deep: bool, as_json: bool) -> None:
+def validate(dataset: str, deep: bool, as_json: bool, storage_options: dict[str, object]) -> None:
     """Check DATASET's layout, dtypes, shapes, attributes and committed files; exit 1 listing the problems."""
-    report = validate_dataset(dataset, deep=deep)
+    report = validate_dataset(dataset, deep=deep, storage_options=storage_options)
     if as_json:
         click.echo(json.dumps({"dataset": dataset, "valid": report.ok, "deep": deep, "trials": report.trials,
                                "calibrations": report.calibrations, "unrecorded": report.unrecorded,

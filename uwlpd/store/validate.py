@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import functools
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -38,7 +39,7 @@ class Report:
         return not self.problems
 
 
-def validate_dataset(url: str, *, deep: bool = False) -> Report:
+def validate_dataset(url: str, *, deep: bool = False, storage_options: Mapping[str, Any] | None = None) -> Report:
     """Check everything in the dataset at ``url`` against format v1 and the metadata schemas.
 
     Every committed trial and calibration is checked against its commit record (format 1.3):
@@ -49,9 +50,10 @@ def validate_dataset(url: str, *, deep: bool = False) -> Report:
 
     Opening errors (not a dataset, newer format major, bad DatasetInfo) are raised as the
     usual typed errors; everything found after that is collected in the :class:`Report`.
+    ``storage_options``: of a remote URL's fsspec file system (:mod:`uwlpd.store.remote`).
     """
     try:
-        ds = open_dataset(url)
+        ds = open_dataset(url, storage_options=storage_options)
     except DatasetNotFoundError as exc:
         left = find_leftovers(url)
         if left:
