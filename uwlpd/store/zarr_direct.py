@@ -178,6 +178,32 @@ def clear_index_cache() -> None:
         _verified.clear()
 
 
+def open_committed(layout: ShardLayout, shard: int) -> tuple[int, str] | None:
+    """Open shard file ``shard`` for reading, checked against the commit record.
+
+    Returns:
+        ``(fd, path)`` (the caller closes ``fd``), or ``None`` when there is no file and the record
+        lists none (the shard holds only the fill value).
+
+    Raises:
+        CorruptDataError: the file is missing though the trial was committed with it, or it differs
+            from the record.
+    """
+    path = layout.shard_path(shard)
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except FileNotFoundError:
+        if shard in layout.committed:
+            raise corrupt(path, "the file is missing, but the trial was committed with it") from None
+        return None
+    try:
+        verify_committed(layout, shard, fd, path)
+    except BaseException:
+        os.close(fd)
+        raise
+    return fd, path
+
+
 def verify_committed(layout: ShardLayout, shard: int, fd: int, path: str) -> None:
     """Check an open shard file against the commit record (size always; checksum once per version).
 
@@ -333,15 +359,11 @@ def copy_shard(source: ShardLayout, target: ShardLayout, shard: int) -> tuple[in
     Raises:
         CorruptDataError: the source file differs from its commit record.
     """
-    path = source.shard_path(shard)
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except FileNotFoundError:
-        if shard in source.committed:
-            raise corrupt(path, "the file is missing, but the trial was committed with it") from None
+    opened = open_committed(source, shard)
+    if opened is None:
         return None
+    fd, _ = opened
     try:
-        verify_committed(source, shard, fd, path)
         data = os.pread(fd, os.fstat(fd).st_size, 0)
     finally:
         os.close(fd)

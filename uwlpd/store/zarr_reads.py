@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from uwlpd.errors import ReadThreadsError
-from uwlpd.store.zarr_direct import ShardLayout, corrupt, decode_chunk, shard_index, verify_committed
+from uwlpd.store.zarr_direct import ShardLayout, corrupt, decode_chunk, open_committed, shard_index
 
 READ_THREADS_ENV = "UWLPD_READ_THREADS"
 """Environment variable: threads that decode one read (a positive integer; 1: no pool)."""
@@ -166,16 +166,12 @@ def read_frame(layout: ShardLayout, frame: int) -> np.ndarray:
 def _read_one(layout: ShardLayout, frame: int, out: np.ndarray) -> None:
     """One frame of one-frame chunks (a random read): a plain copy comes with one ``preadv``."""
     shard, j = divmod(frame, layout.shard_frames)
-    path = layout.shard_path(shard)
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except FileNotFoundError:
-        if shard in layout.committed:
-            raise corrupt(path, "the file is missing, but the trial was committed with it") from None
+    opened = open_committed(layout, shard)
+    if opened is None:
         out[...] = layout.fill_value
         return
+    fd, path = opened
     try:
-        verify_committed(layout, shard, fd, path)
         span = shard_index(layout, fd, path)[j]
         if span is None:
             out[...] = layout.fill_value
@@ -201,17 +197,13 @@ def _read_shards(layout: ShardLayout, shards: list[tuple[int, list[tuple[int, in
 def _plan_shard(layout: ShardLayout, shard: int, wanted: list[tuple[int, int]], out: np.ndarray) -> _Shard | None:
     """Open shard ``shard`` and plan the reads of its frames ``wanted`` (``(k, frame)``: output
     position and frame); frames that are not stored are filled here. ``None``: nothing to read."""
-    path = layout.shard_path(shard)
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except FileNotFoundError:
-        if shard in layout.committed:
-            raise corrupt(path, "the file is missing, but the trial was committed with it") from None
+    opened = open_committed(layout, shard)
+    if opened is None:
         for k, _ in wanted:
             out[k] = layout.fill_value
         return None
+    fd, path = opened
     try:
-        verify_committed(layout, shard, fd, path)
         index = shard_index(layout, fd, path)
         rows: dict[int, list[tuple[int, int]]] = {}
         first = shard * layout.shard_frames
