@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import click
@@ -98,12 +98,17 @@ def query(dataset: str, expression: str, fmt: str, as_json: bool, output: str | 
         return
     with open_dataset(dataset, storage_options=storage_options) as ds:
         selected = ds.catalog.subset(expression)
+    _answer(selected, "trial", _query_text, fmt, output)
+
+
+def _answer(selected: Any, noun: str, text: Callable[[Any, str], str], fmt: str, output: str | None) -> None:
+    """A query's answer: Parquet to ``output``, or ``text(selected, fmt)`` to ``output`` or stdout."""
     if fmt == "parquet":
         assert output is not None
         selected.to_parquet(output)
-        click.echo(f"wrote {len(selected)} trial{'s' if len(selected) != 1 else ''} to {output}", err=True)
+        click.echo(f"wrote {len(selected)} {noun}{'s' if len(selected) != 1 else ''} to {output}", err=True)
         return
-    _emit(_query_text(selected, fmt), output)
+    _emit(text(selected, fmt), output)
 
 
 def _query_text(selected: Catalog, fmt: str) -> str:
@@ -123,12 +128,7 @@ def _query_frames(dataset: str, expression: str, fmt: str, output: str | None,
         with progress_bar(total=len(ds.trial_ids), desc="frame index", unit="trial", leave=False) as bar:
             table = ds.frame_table(progress=lambda _tid: bar.update())
         selected = table.query(expression)
-    if fmt == "parquet":
-        assert output is not None
-        selected.to_parquet(output)
-        click.echo(f"wrote {len(selected)} frame{'s' if len(selected) != 1 else ''} to {output}", err=True)
-        return
-    _emit(_frames_text(selected, fmt), output)
+    _answer(selected, "frame", _frames_text, fmt, output)
 
 
 def _frames_text(selected: FrameSelection, fmt: str) -> str:

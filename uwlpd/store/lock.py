@@ -132,11 +132,9 @@ def acquire_lock(url: str | os.PathLike[str], *, wait_s: float = 0.0, token: str
         with storage_access(url):
             return _acquire_remote(url, wait_s, token, options_dict(storage_options))
     path = layout.lock_path(local_path(url))
-    with _registry:
-        held = _held.get(path)
-        if held is not None and (token is None or token == held.token):
-            held.count += 1
-            return DatasetLock(url, path, held.token)
+    shared = _share(url, path, token)
+    if shared is not None:
+        return shared
     if token is not None:
         return _join(url, path, token)
     deadline = time.monotonic() + max(0.0, wait_s)
@@ -160,14 +158,22 @@ def acquire_lock(url: str | os.PathLike[str], *, wait_s: float = 0.0, token: str
     return lock
 
 
-def _acquire_remote(url: str, wait_s: float, token: str | None, storage_options: dict[str, Any]) -> DatasetLock:
-    """:func:`acquire_lock` for an fsspec URL: the lock object and its lease."""
-    path = lock_url(url)
+def _share(url: str, path: str, token: str | None) -> DatasetLock | None:
+    """A share of the lock this process already holds on ``path`` (with ``token``, if given)."""
     with _registry:
         held = _held.get(path)
         if held is not None and (token is None or token == held.token):
             held.count += 1
             return DatasetLock(url, path, held.token)
+    return None
+
+
+def _acquire_remote(url: str, wait_s: float, token: str | None, storage_options: dict[str, Any]) -> DatasetLock:
+    """:func:`acquire_lock` for an fsspec URL: the lock object and its lease."""
+    path = lock_url(url)
+    shared = _share(url, path, token)
+    if shared is not None:
+        return shared
     if token is not None:
         join_remote(url, token, storage_options)
         return DatasetLock(url, path, token, _owned=False)
