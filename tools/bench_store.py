@@ -7,7 +7,9 @@ same arrays measured in the same process:
 
 - write MB/s (uncompressed bytes / s) and its ratio to ``np.save``,
 - compression ratio of every array (uncompressed / stored bytes),
-- sequential read MB/s (every array, 32 frames at a time),
+- sequential read MB/s (every array, 32 frames at a time, each read an array in memory: the
+  store's read returns one, a memory map's slice is copied with ``np.array``), and the same with
+  a further ``np.array`` copy of every store's read (how this benchmark measured before),
 - random reads/s: color + ``labels/liquid`` of one random frame per read, and the ratio to mmap.
 
 A ``zarr-python`` row writes and reads the same layout through zarr-python's own ``z[...]``
@@ -159,6 +161,7 @@ class Result:
     write_mb_s: float = 0.0
     ratios: dict[str, float] = field(default_factory=dict)
     seq_mb_s: float = 0.0
+    seq_copy_mb_s: float = 0.0
     random_per_s: float = 0.0
 
 
@@ -174,12 +177,18 @@ def zarr_array_bytes(directory: str) -> int:
     return du(directory) - os.path.getsize(os.path.join(directory, "zarr.json"))
 
 
-def sequential_seconds(arrays: dict[str, Any]) -> float:
-    """Seconds to read every array ``BLOCK`` frames at a time (``np.array`` forces the data)."""
+def sequential_seconds(arrays: dict[str, Any], copy: bool = False) -> float:
+    """Seconds to read every array ``BLOCK`` frames at a time into an array in memory.
+
+    A memory map's slice is only a view of the file, so ``np.array`` copies it (the one copy a
+    mapped read needs); a store's read already returns a new array, which ``copy`` copies again.
+    """
     start = time.perf_counter()
     for a in arrays.values():
         for s in range(0, a.shape[0], BLOCK):
-            np.array(a[s:s + BLOCK])
+            block = a[s:s + BLOCK]
+            if copy or isinstance(block, np.memmap):
+                np.array(block)
     return time.perf_counter() - start
 
 
@@ -365,6 +374,7 @@ def measure(contenders: list[Contender], repeats: int, reads: int, seed: int) ->
                     random_rate(read, picks[:50])
                 r = results[c.name]
                 r.seq_mb_s = max(r.seq_mb_s, big / sequential_seconds(arrays) / 1e6)
+                r.seq_copy_mb_s = max(r.seq_copy_mb_s, big / sequential_seconds(arrays, copy=True) / 1e6)
                 r.random_per_s = max(r.random_per_s, random_rate(read, picks))
     for c in contenders:
         c.close()
@@ -433,12 +443,13 @@ def table(rows: list[Result], baseline: Result) -> str:
     short = {"color": "color", "depth": "depth", "thermal": "thermal", "labels/liquid": "liquid",
              "labels/valid": "valid"}
     head = ["", "write MB/s", "x np.save", *(f"ratio {short[n]}" for n in BIG_ARRAYS), "seq read MB/s",
-            "x mmap", "random reads/s", "x mmap"]
+            "x mmap", "x mmap, + a copy", "random reads/s", "x mmap"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         cells = [r.name, f"{r.write_mb_s:,.0f}", f"{r.write_mb_s / baseline.write_mb_s:.2f}",
                  *(f"{r.ratios[n]:.1f}" for n in BIG_ARRAYS), f"{r.seq_mb_s:,.0f}",
-                 f"{r.seq_mb_s / baseline.seq_mb_s:.2f}", f"{r.random_per_s:,.0f}",
+                 f"{r.seq_mb_s / baseline.seq_mb_s:.2f}", f"{r.seq_copy_mb_s / baseline.seq_mb_s:.2f}",
+                 f"{r.random_per_s:,.0f}",
                  f"{r.random_per_s / baseline.random_per_s:.2f}"]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)

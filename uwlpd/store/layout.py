@@ -138,11 +138,13 @@ the Zarr writer stores plain blosc copies, which frame reads copy without decodi
 renders compress 5-150x. zstd would make camera color 1.8x smaller at 1/3 of the write
 speed and 1/4 of the read speed (docs/benchmarks.md)."""
 WORDS = Codec("zstd", 1, "shuffle")
-"""Thermal and derived words: byte shuffle + zstd level 1 (thermal ~2.6x; lz4 gives 2.0-2.5x)."""
+"""Derived words (extra arrays a writer is given): byte shuffle + zstd level 1."""
 FAST_WORDS = Codec("lz4", 9, "shuffle")
-"""Depth: byte shuffle + lz4 (~4.1x on PrimeSense frames). zstd level 1 makes depth 6.8x
-smaller, but a trial only ~5 % smaller in all, at 0.7x the write and 0.5x the decode speed;
-bit shuffle compresses real depth less (docs/benchmarks.md)."""
+"""Depth and thermal: byte shuffle + lz4. Depth ~4.1x on PrimeSense frames: zstd level 1 makes
+it 6.8x smaller, but a trial only ~5 % smaller in all, at 0.7x the write and 0.5x the decode
+speed; bit shuffle compresses real depth less. Thermal 1.9x on real Optris frames (zstd: 2.2x)
+decoded ~5x faster than with zstd, which held sequential reads below half the speed of
+memory-mapped files (docs/benchmarks.md)."""
 MASKS = Codec("lz4", 9, "noshuffle")
 """Labels (0/1, small integers): lz4, ~200x smaller and decoded in ~20 us a frame; zstd
 would be 3-8x smaller still but 3-15x slower on every random frame read."""
@@ -188,7 +190,7 @@ TRIAL_ARRAYS: dict[str, ArraySpec] = {
                   description="color image, RGB channel order", attrs=TIME_COORDINATE),
         ArraySpec("depth", _U16, ("T", "H", "W"), "mm", FAST_WORDS,
                   description="depth registered to color, 0 = no reading", attrs=TIME_COORDINATE),
-        ArraySpec("thermal", _U16, ("T", "h", "w"), None, WORDS,
+        ArraySpec("thermal", _U16, ("T", "h", "w"), None, FAST_WORDS,
                   description="raw thermal counts in the thermal camera's pixels; "
                               "deg C = counts * scale_factor + add_offset", attrs=TIME_COORDINATE),
         ArraySpec("labels/liquid", _U8, ("T", "H", "W"), None, MASKS,

@@ -5,7 +5,7 @@ file. The chunks a shard gives are read with one ``preadv`` of the byte range th
 (chunks that may be plain copies land straight in the output array, the rest in a scratch
 buffer), then each chunk's crc32c is checked and it is decoded into its place in the output
 with :func:`~uwlpd.store.zarr_direct.decode_chunk`. A read of at least
-:data:`PARALLEL_MIN_BYTES` is cut into units of consecutive chunks, a few per read thread,
+:data:`PARALLEL_MIN_BYTES` stored bytes is cut into units of consecutive chunks, a few per read thread,
 which the calling thread and a per-process pool of threads take in turn. preadv, crc32c (the
 ``crc32c`` package) and the blosc, lz4 and zstd decoders of numcodecs release the GIL, so the
 units run on separate cores; a thread takes the next unit when it is done with one, so threads
@@ -35,7 +35,8 @@ READ_THREADS_ENV = "UWLPD_READ_THREADS"
 """Environment variable: threads that decode one read (a positive integer; 1: no pool)."""
 
 PARALLEL_MIN_BYTES = 1 << 20
-"""Reads whose stored chunks decode to fewer bytes than this run on the calling thread."""
+"""Reads of fewer stored bytes than this run on the calling thread (labels: ~10 kB a frame,
+decoded by lz4 faster than a second thread would start)."""
 
 UNITS_PER_THREAD = 4
 """A parallel read is cut into this many units of consecutive chunks per read thread."""
@@ -251,7 +252,7 @@ def _run(layout: ShardLayout, shards: list[_Shard], out: np.ndarray) -> None:
     work = [(s, c) for s in shards for c in s.chunks]
     total = sum(c.dest.nbytes for _, c in work)
     threads = read_threads()
-    if threads <= 1 or len(work) <= 1 or total < PARALLEL_MIN_BYTES:
+    if threads <= 1 or len(work) <= 1 or sum(c.nbytes for _, c in work) < PARALLEL_MIN_BYTES:
         _read_share(layout, shards, out)
         return
     units = iter(_split(work, total, min(len(work), threads * UNITS_PER_THREAD)))
