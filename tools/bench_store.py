@@ -25,6 +25,7 @@ at the end. Run::
 
     .venv/bin/python tools/bench_store.py            # the table (~1.5 min on 2 cores)
     .venv/bin/python tools/bench_store.py --codecs   # and the codec candidates per array
+    .venv/bin/python tools/bench_store.py --backends zarr --per-array   # and each array's reads
 """
 
 from __future__ import annotations
@@ -389,9 +390,10 @@ CANDIDATES: dict[str, list[tuple[str, int, str, int]]] = {
               ("lz4", 5, "bitshuffle", 0), ("zstd", 1, "noshuffle", 256 * K)],
     "depth": [("lz4", 9, "shuffle", 0), ("lz4", 5, "shuffle", 0), ("lz4", 9, "bitshuffle", 0),
               ("zstd", 1, "shuffle", 256 * K), ("zstd", 1, "shuffle", 0), ("zstd", 1, "bitshuffle", 256 * K),
-              ("zstd", 2, "shuffle", 256 * K)],
-    "thermal": [("zstd", 1, "shuffle", 256 * K), ("zstd", 1, "shuffle", 0), ("zstd", 1, "bitshuffle", 256 * K),
-                ("zstd", 2, "shuffle", 256 * K), ("lz4", 5, "shuffle", 0), ("lz4", 5, "bitshuffle", 0)],
+              ("zstd", 2, "shuffle", 256 * K), ("lz4hc", 1, "shuffle", 0), ("lz4hc", 3, "shuffle", 0)],
+    "thermal": [("lz4", 9, "shuffle", 0), ("lz4", 5, "shuffle", 0), ("lz4", 9, "bitshuffle", 0),
+                ("zstd", 1, "shuffle", 256 * K), ("zstd", 1, "shuffle", 0), ("zstd", 1, "bitshuffle", 256 * K),
+                ("zstd", 2, "shuffle", 256 * K)],
     "labels/liquid": [("lz4", 9, "noshuffle", 0), ("lz4", 1, "noshuffle", 0), ("zstd", 1, "noshuffle", 0),
                       ("zstd", 1, "bitshuffle", 0), ("plain-zstd", 1, "noshuffle", 0)],
 }
@@ -399,23 +401,41 @@ CANDIDATES: dict[str, list[tuple[str, int, str, int]]] = {
 layout's first; ``plain-zstd`` is zstd without blosc."""
 
 
+REAL_FRAMES = {"depth": "rgbd-primesense/depth", "thermal": "thermal-optris-raw16"}
+"""Folders of real 16-bit PNG frames in ``../shared/data`` whose ratio the codec table adds."""
+
+
+def real_frames(name: str) -> list[np.ndarray]:
+    """The real frames of array ``name`` (none when ``../shared/data`` is absent)."""
+    import glob
+
+    import cv2
+
+    folder = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", REAL_FRAMES.get(name, "-"))
+    return [np.ascontiguousarray(cv2.imread(p, cv2.IMREAD_UNCHANGED)) for p in sorted(glob.glob(f"{folder}/*.png"))]
+
+
 def codec_table(data: dict[str, np.ndarray], frames: int = 64) -> str:
-    """Ratio, encode MB/s on the shard pool's thread count and decode time of each candidate."""
+    """Ratio (on the benchmark's frames and on real ones), encode MB/s on the shard pool's thread
+    count and decode time of each candidate."""
     from concurrent.futures import ThreadPoolExecutor
 
     import numcodecs
 
     from uwlpd.store.zarr_backend import worker_count
 
-    lines = ["| array | codec | ratio | encode MB/s | decode us/frame |", "|---|---|---|---|---|"]
+    lines = ["| array | codec | ratio | ratio real | encode MB/s | decode us/frame |", "|---|---|---|---|---|---|"]
     rng = np.random.default_rng(0)
     for name, candidates in CANDIDATES.items():
         chunks = [np.ascontiguousarray(f) for f in data[name][:frames]]
         nbytes = sum(c.nbytes for c in chunks)
+        real = real_frames(name)
         for cname, clevel, shuffle, blocksize in candidates:
             codec: Any = (numcodecs.Zstd(level=clevel) if cname == "plain-zstd" else numcodecs.Blosc(
                 cname, clevel, {"noshuffle": 0, "shuffle": 1, "bitshuffle": 2}[shuffle],
                 blocksize=blocksize, typesize=chunks[0].dtype.itemsize))
+            real_ratio = (f"{sum(r.nbytes for r in real) / sum(len(codec.encode(r)) for r in real):.2f}"
+                          if real else "-")
             with ThreadPoolExecutor(worker_count()) as pool:
                 seconds = []
                 for _ in range(2):
@@ -430,8 +450,39 @@ def codec_table(data: dict[str, np.ndarray], frames: int = 64) -> str:
             decode_us = (time.perf_counter() - start) / len(picks) * 1e6
             label = "zstd (no blosc)" if cname == "plain-zstd" else f"blosc {cname} {clevel} {shuffle}"
             label += f", {blocksize // K} KiB blocks" if blocksize else ""
-            lines.append(f"| {name} | {label} | {nbytes / sum(len(e) for e in encoded):.1f} | "
+            lines.append(f"| {name} | {label} | {nbytes / sum(len(e) for e in encoded):.2f} | {real_ratio} | "
                          f"{nbytes / min(seconds) / 1e6:,.0f} | {decode_us:,.0f} |")
+    return "\n".join(lines)
+
+
+def per_array_table(data: dict[str, np.ndarray], work: str, frames: int = 160, repeats: int = 5) -> str:
+    """Microseconds per frame of 32-frame reads of each array of the Zarr layout, on one and on
+    two read threads, against the memory map's copy (the first ``frames`` frames, best try)."""
+    from uwlpd.store import zarr_reads
+
+    part = {name: array[:frames] for name, array in data.items()}
+    npy, zarr = Npy(part, os.path.join(work, "per-array")), Uwlpd(part, os.path.join(work, "per-array"), "zarr")
+    os.makedirs(npy.work, exist_ok=True)
+    for c in (npy, zarr):
+        c.remove()
+        c.write()
+    maps, stores = npy.open()[0], zarr.open()[0]
+
+    def us(array: Any) -> float:
+        return min(sequential_seconds({"a": array}) for _ in range(repeats)) / frames * 1e6
+
+    lines = ["| array | mmap us/frame | 1 thread | x mmap | 2 threads | x mmap |", "|---|---|---|---|---|---|"]
+    try:
+        for name in BIG_ARRAYS:
+            cells = [name, f"{us(maps[name]):,.0f}"]
+            for threads in (1, 2):
+                zarr_reads.set_read_threads(threads)
+                mapped, read = us(maps[name]), us(stores[name])
+                cells += [f"{read:,.0f}", f"{mapped / read:.2f}"]
+            lines.append("| " + " | ".join(cells) + " |")
+    finally:
+        zarr_reads.set_read_threads(None)
+        zarr.close()
     return "\n".join(lines)
 
 
@@ -496,6 +547,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--dir", default=None, help="parent of the temporary directory (local disk)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--codecs", action="store_true", help="also compare codec candidates per array")
+    parser.add_argument("--per-array", action="store_true",
+                        help="also time 32-frame reads of each Zarr array on 1 and 2 read threads")
     parser.add_argument("--zarr-config", default=None, metavar="WORKERS,CONCURRENCY",
                         help="zarr.config threading.max_workers and async.concurrency (zarr-python row)")
     args = parser.parse_args(argv)
@@ -522,9 +575,13 @@ def main(argv: list[str] | None = None) -> None:
         for kind in args.backends.split(","):
             contenders.append(ZarrPython(data, work) if kind == "zarr-python" else Uwlpd(data, work, kind))
         rows = measure(contenders, args.repeats, args.reads, args.seed)
+        per_array = per_array_table(data, work) if args.per_array else ""
     baseline = rows[0]
     print()
     print(table(rows, baseline))
+    if per_array:
+        print()
+        print(per_array)
     if args.codecs:
         print()
         print(codec_table(data))
