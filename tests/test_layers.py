@@ -70,8 +70,8 @@ def test_walk_finds_every_kind_of_import() -> None:
     assert "uwlpd.viz.site" in found["uwlpd.cli.release"]
 
 
-@pytest.mark.parametrize("contract_id", ["lower-rooms", "public-api", "viz-below-cli", "loaders-below-releases",
-                                         "site-on-top"])
+@pytest.mark.parametrize("contract_id", ["lower-rooms", "progress-at-the-bottom", "public-api", "viz-below-cli",
+                                         "loaders-below-releases", "site-on-top"])
 def test_no_direct_import_breaks_a_contract(contract_id: str) -> None:
     contract = contracts()[contract_id]
     as_packages = contract.get("as_packages", True)
@@ -107,3 +107,9 @@ def test_import_linter_contracts_kept() -> None:
     run = subprocess.run([lint, "pyproject.toml", "--no-cache", "--no-logo"], cwd=ROOT, env=env,
                          capture_output=True, text=True, timeout=120)
     assert run.returncode == 0, run.stdout + run.stderr
+
+
+def test_only_the_cli_draws_progress_bars() -> None:
+    """The library reports progress as events (uwlpd.progress); tqdm is imported under uwlpd.cli only."""
+    users = {m for m, names in modules().items() if any(inside(n, "tqdm") for n in names)}
+    assert users and all(inside(m, "uwlpd.cli") for m in users), sorted(users)

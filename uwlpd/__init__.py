@@ -20,12 +20,13 @@ from uwlpd.meta import (
     ThermalRadiometry,
     parse_trial_meta,
 )
+from uwlpd.progress import Progress, ProgressEvent
 from uwlpd.store import Dataset, DatasetWriter, Trial, create_dataset, open_dataset
 
 _logging.getLogger(__name__).addHandler(_logging.NullHandler())
 
 __all__ = [
-    "FORMAT_VERSION", "Calibration", "CalibrationMeta", "Dataset", "DatasetInfo", "DatasetWriter", "RobotTrialMeta",
-    "SimTrialMeta", "ThermalRadiometry", "Trial", "UwlpdError", "__version__", "create_dataset", "open_dataset",
-    "parse_trial_meta",
+    "FORMAT_VERSION", "Calibration", "CalibrationMeta", "Dataset", "DatasetInfo", "DatasetWriter", "Progress",
+    "ProgressEvent", "RobotTrialMeta", "SimTrialMeta", "ThermalRadiometry", "Trial", "UwlpdError", "__version__",
+    "create_dataset", "open_dataset", "parse_trial_meta",
 ]

@@ -23,9 +23,12 @@ from uwlpd.calib.sources import BoardFrame, board_frames, frames_from_folder
 from uwlpd.cli.main import cli
 from uwlpd.errors import CalibrationError
 from uwlpd.meta.calibration import BoardSpec
+from uwlpd.progress import ProgressEvent
 from uwlpd.synth.calibration import BoardRecordingParams as BoardRecording
 from uwlpd.synth.calibration import write_calibration_recording
 from uwlpd.synth.truth import Truth, load_truth
+
+from ..progress_checks import completed_task
 
 AFFINE = np.array([[0.9, -0.05, 12.0], [0.04, 0.95, -7.5]])
 
@@ -270,3 +273,13 @@ def test_cli_refuses_bad_option_values(board_recording: Path, tmp_path: Path) ->
     for option in (["--max-rmse", "0"], ["--min-frames", "0"], ["--every", "0"]):
         run = CliRunner().invoke(cli, ["calibrate", str(board_recording), "-o", str(tmp_path / "c.json"), *option])
         assert run.exit_code == 2 and "Traceback" not in run.output and "Invalid value" in run.output
+
+
+def test_progress_counts_every_view(board_recording: Path) -> None:
+    """One "calibrate" event per view read, its total learnt at the end (a recording's length is not known up front)."""
+    views = [frame.name for frame in board_frames(str(board_recording))]
+    events: list[ProgressEvent] = []
+    result = calibrate_path(str(board_recording), progress=events.append)
+    mine = completed_task(events, "calibrate", len(views), "view")
+    assert [e.item for e in mine[1:-1]] == views and all(e.total is None for e in mine[:-1])
+    assert result.report is not None and result.report.views == views

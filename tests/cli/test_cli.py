@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -85,6 +86,10 @@ def test_demo(tmp_path: Path) -> None:
     out = tmp_path / "demo"
     code, stdout, _ = run("demo", "-o", str(out), "--trials", "2", "--frames", "40", "--workers", "1")
     assert code == 0
+    stages = [line for line in stdout.splitlines() if line.startswith("- ")]  # one line per finished stage
+    assert stages[0] == f"- wrote 2 synthetic recordings under {out / 'raw'}" and stages[1].startswith("- calibrated: ")
+    written = r"- ingested synth-\d+-\d+: written \(\d+ frames, "
+    assert len(stages) == 4 and all(re.match(written, s) for s in stages[2:]), stages
     assert "matching trials" in stdout and str(out / "dataset.zarr") in stdout
     with uwlpd.open_dataset(out / "dataset.zarr") as ds:
         assert len(ds.trial_ids) == 2 and ds.calibration_ids

@@ -71,7 +71,7 @@ def test_query_json_flag(ds: Path) -> None:
 @pytest.fixture
 def release(tmp_path: Path, ds: Path) -> Path:
     out = tmp_path / "v1.0.0"
-    build_release(ds, out, "1.0.0", splits={"test": 'source == "mug"'}, progress=False)
+    build_release(ds, out, "1.0.0", splits={"test": 'source == "mug"'})
     return out
 
 
@@ -95,7 +95,7 @@ def test_release_diff_json(tmp_path: Path, ds: Path, release: Path) -> None:
     with uwlpd.DatasetWriter.open(ds) as w:
         w.add_trial(*make_robot("r2", seed=2))
     v2 = tmp_path / "v1.1.0"
-    build_release(ds, v2, "1.1.0", parent=release, progress=False)
+    build_release(ds, v2, "1.1.0", parent=release)
     got = json.loads(run("release", "diff", str(release), str(v2), "--json").stdout)
     assert (got["a_version"], got["b_version"]) == ("1.0.0", "1.1.0")
     assert got["added"] == ["r2"] and got["removed"] == [] and got["changed"] == {} and got["unchanged"] == 3
@@ -207,7 +207,7 @@ def test_convert_overwrite_failure_keeps_the_old_dataset(
     def broken(*args: Any, **kwargs: Any) -> int:
         raise OSError("disk full")
 
-    monkeypatch.setattr(convert, "copy_trials", broken)
+    monkeypatch.setattr(convert, "_copy_trials", broken)
     with pytest.raises(OSError, match="disk full"):
         convert.convert_dataset(ds, dest, overwrite=True)
     assert tree_digest(dest) == before

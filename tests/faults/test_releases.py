@@ -74,9 +74,9 @@ wrap(os, "rename")
 wrap(hashing.FileTree, "hash")
 wrap(digest, "group_digest")
 if job["kind"] == "build":
-    build_release(job["dataset"], job["output"], "1.0.0", splits=job["splits"], workers=1, progress=False)
+    build_release(job["dataset"], job["output"], "1.0.0", splits=job["splits"], workers=1)
 else:
-    publish_release(job["release"], job["target"], workers=1, progress=False)
+    publish_release(job["release"], job["target"], workers=1)
 print(json.dumps({"events": count}))
 '''
 
@@ -126,7 +126,7 @@ def source(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
                                     "splits": SPLITS})
     publish_events, publish_s = _count({"kind": "publish", "release": str(reference),
                                         "target": str(root / "published")})
-    assert verify_release(root / "published", progress=False).ok
+    assert verify_release(root / "published").ok
     return {"dataset": dataset, "reference": reference, "build": (build_events, build_s),
             "publish": (publish_events, publish_s)}
 
@@ -153,12 +153,12 @@ def test_killed_build_then_rerun(tmp_path: Path, source: dict[str, Any], case: i
     if kill_at is not None:  # every event falls after the staging directory is made
         assert visible == [] and [p.name for p in tmp_path.glob(".rel.partial-*")]
     if visible:  # finished before the kill: then it is a whole release
-        assert visible == ["rel"] and verify_release(out, progress=False).ok
+        assert visible == ["rel"] and verify_release(out).ok
         with pytest.raises(ReleaseExistsError):
-            build_release(source["dataset"], out, "1.0.0", splits=SPLITS, progress=False)
+            build_release(source["dataset"], out, "1.0.0", splits=SPLITS)
     else:
-        build_release(source["dataset"], out, "1.0.0", splits=SPLITS, progress=False)
-    report = verify_release(out, progress=False)
+        build_release(source["dataset"], out, "1.0.0", splits=SPLITS)
+    report = verify_release(out)
     assert report.ok and report.digests_checked == 3
     assert read_manifest(out).trials == read_manifest(source["reference"]).trials
     assert sorted(p.name for p in tmp_path.iterdir()) == ["rel"]  # no staging, no lock left beside it
@@ -176,7 +176,7 @@ def test_killed_publish_then_rerun(tmp_path: Path, source: dict[str, Any], case:
     reference = source["reference"]
     _killed(kill_at, {"kind": "publish", "release": str(reference), "target": str(target)}, delay_s)
     if target.exists():
-        report = verify_release(target, progress=False)
+        report = verify_release(target)
         assert report.incomplete or report.ok, report.problems()
         complete = report.ok
     else:
@@ -187,9 +187,9 @@ def test_killed_publish_then_rerun(tmp_path: Path, source: dict[str, Any], case:
         assert [p.name for p in target.glob(".manifest.json.partial-*")] and report.incomplete
     if not complete:
         assert not (target / MANIFEST_NAME).exists()
-        assert publish_release(reference, str(target), progress=False).ok
-    report = verify_release(target, progress=False)
+        assert publish_release(reference, str(target)).ok
+    report = verify_release(target)
     assert report.ok and report.digests_checked == 3
     assert sorted(p.name for p in tmp_path.iterdir()) == ["pub"]  # no lock left beside it
     assert [p for p in _tree(target) if (target / p).is_file()] == _release_files(reference)
-    assert verify_release(reference, progress=False).ok  # the source release is only read
+    assert verify_release(reference).ok  # the source release is only read

@@ -20,6 +20,7 @@ from uwlpd.ingest.batch import ingest, ingest_sources
 from uwlpd.ingest.sim import RenderSource, SimIngestParams, decode_ground_truth, ingest_sim, scan_render_folder
 from uwlpd.ingest.sources import IngestReport, TrialOutcome
 from uwlpd.ingest.trial import RecordingSource
+from uwlpd.progress import ProgressEvent
 from uwlpd.store.validate import validate_dataset
 from uwlpd.synth import parse_render_folder_name
 
@@ -124,11 +125,12 @@ def test_resume_skips_what_is_there_and_redoes_partials(renders: list[Path], tmp
     assert [(o.trial_id, o.status) for o in report.outcomes] == [(renders[0].name, "failed")]  # nothing ran
     assert uwlpd.open_dataset(out).trial_ids == [renders[0].name]
     zarr.open_group(out / "trials" / ".partial-left-over-abc", mode="w", attributes={"complete": False})
-    seen: list[TrialOutcome] = []
+    seen: list[ProgressEvent] = []
     report = ingest_sim(renders, out, SimIngestParams(resume=True), progress=seen.append)
     assert [(o.trial_id, o.status) for o in report.outcomes] == [(r.name, s) for r, s in
                                                                   zip(renders, ("skipped", "written"), strict=True)]
-    assert seen == report.outcomes
+    assert [e.info.get("outcome") for e in seen] == [None, *report.outcomes]  # the first event reports none
+    assert [e.done for e in seen] == [0, 1, 2] and {e.total for e in seen} == {2}
     assert not (out / "trials" / ".partial-left-over-abc").exists()
     assert uwlpd.open_dataset(out).trial_ids == sorted(r.name for r in renders)
     code, stdout, _ = run("ingest-sim", *map(str, renders), "-o", str(out), "--resume")

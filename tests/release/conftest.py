@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import uwlpd
+from uwlpd.progress import Progress, ProgressEvent
 from uwlpd.release import build_release
 
 from ..conftest import make_robot, make_sim
@@ -59,18 +60,19 @@ def dataset(tmp_path: Path, base_trials: list[tuple[dict[str, Any], dict[str, np
 def release(tmp_path: Path, dataset: Path) -> Path:
     """Release 1.0.0 of :func:`dataset` with a train and a test split."""
     out = tmp_path / "v1.0.0"
-    build_release(dataset, out, "1.0.0", splits=SPLITS, progress=False)
+    build_release(dataset, out, "1.0.0", splits=SPLITS)
     return out
 
 
 @pytest.fixture
-def fail_after() -> Callable[[int], Callable[[str], None]]:
-    """``fail_after(n)``: an ``on_uploaded`` hook that raises once ``n`` files are uploaded."""
-    def make(count: int) -> Callable[[str], None]:
+def fail_after() -> Callable[[int], Progress]:
+    """``fail_after(n)``: a progress callback that raises once ``n`` files are uploaded (``"upload"`` events)."""
+    def make(count: int) -> Progress:
         uploaded: list[str] = []
 
-        def hook(path: str) -> None:
-            uploaded.append(path)
+        def hook(event: ProgressEvent) -> None:
+            if event.task == "upload" and event.item is not None:
+                uploaded.append(event.item)
             if len(uploaded) >= count:
                 raise ConnectionError(f"injected failure after {len(uploaded)} files")
         return hook

@@ -28,7 +28,7 @@ def test_release_layout_and_manifest(release: Path, dataset: Path) -> None:
     assert sorted(manifest.trials) == ["r0", "r1", "r2", "s0"]
     on_disk = {p.relative_to(release).as_posix() for p in release.rglob("*") if p.is_file()}
     assert set(manifest.files) == on_disk - {MANIFEST_NAME}
-    rehashed = hash_files(FileTree.at(release), manifest.files, progress=False)
+    rehashed = hash_files(FileTree.at(release), manifest.files)
     assert rehashed == manifest.files
 
 
@@ -44,7 +44,7 @@ def test_trial_digest_ignores_encoding(tmp_path: Path, release: Path, dataset: P
     from uwlpd.store.convert import convert_dataset
 
     convert_dataset(str(dataset), str(h5))
-    other = build_release(h5, tmp_path / "h5-release", "1.0.0", splits=SPLITS, progress=False)
+    other = build_release(h5, tmp_path / "h5-release", "1.0.0", splits=SPLITS)
     assert other.store == "dataset.h5"
     assert {t: d.digest for t, d in other.trials.items()} == {
         t: d.digest for t, d in read_manifest(release).trials.items()
@@ -77,14 +77,14 @@ def test_card_and_table(release: Path) -> None:
 def test_bad_split_leaves_nothing(tmp_path: Path, dataset: Path) -> None:
     out = tmp_path / "bad"
     with pytest.raises(SplitError, match=r"split 'oops'.*colour"):
-        build_release(dataset, out, "1.0.0", splits={"oops": 'colour == "red"'}, progress=False)
+        build_release(dataset, out, "1.0.0", splits={"oops": 'colour == "red"'})
     assert sorted(p.name for p in tmp_path.iterdir()) == ["ds.zarr"]
 
 
 def test_existing_output_is_refused(release: Path, dataset: Path) -> None:
     before = json.loads((release / MANIFEST_NAME).read_text())
     with pytest.raises(ReleaseExistsError, match="already exists"):
-        build_release(dataset, release, "1.0.1", progress=False)
+        build_release(dataset, release, "1.0.1")
     assert json.loads((release / MANIFEST_NAME).read_text()) == before
 
 
@@ -95,7 +95,7 @@ def test_the_card_says_which_robot_trials_are_synthetic(tmp_path: Path) -> None:
     cards = {}
     for name, trials in cases.items():
         write_dataset(tmp_path / f"{name}.zarr", trials)
-        build_release(tmp_path / f"{name}.zarr", tmp_path / name, "1.0.0", progress=False)
+        build_release(tmp_path / f"{name}.zarr", tmp_path / name, "1.0.0")
         cards[name] = (tmp_path / name / "README.md").read_text()
         collection = json.loads((tmp_path / name / "croissant.json").read_text())["rai:dataCollection"]
         assert collection in cards[name]

@@ -51,7 +51,7 @@ def test_diff_names_added_relabelled_and_fixed_trials(tmp_path: Path, dataset: P
     old_motion = robot("r2", 2)[0]["variables"]["motion"]
     _fix_motion(dataset, "r2", "minimal" if old_motion != "minimal" else "moderate")
     v2 = tmp_path / "v2.0.0"
-    build_release(dataset, v2, "2.0.0", parent=release, progress=False)
+    build_release(dataset, v2, "2.0.0", parent=release)
     result = diff_releases(release, v2)
     assert (result.a_version, result.b_version) == ("1.0.0", "2.0.0")
     assert result.added == ["r3"] and result.removed == [] and result.unchanged == 2
@@ -75,7 +75,7 @@ def test_changed_trials_need_a_major_bump(tmp_path: Path, dataset: Path, release
         expected = (r"trial r1 changed \(arrays cache/frame_index, labels/liquid; "
                     r"attributes provenance\.groundtruth\.threshold\).*2\.0\.0")
         with pytest.raises(VersionBumpError, match=expected):
-            build_release(dataset, tmp_path / version, version, parent=release, progress=False)
+            build_release(dataset, tmp_path / version, version, parent=release)
         assert not (tmp_path / version).exists()
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
 
@@ -83,8 +83,8 @@ def test_changed_trials_need_a_major_bump(tmp_path: Path, dataset: Path, release
 def test_added_trials_need_a_minor_bump(tmp_path: Path, dataset: Path, release: Path) -> None:
     _add(dataset, "r3")
     with pytest.raises(VersionBumpError, match=r"patch.*adds trial r3.*1\.1\.0"):
-        build_release(dataset, tmp_path / "p", "1.0.1", parent=release, progress=False)
-    manifest = build_release(dataset, tmp_path / "m", "1.1.0", parent=release, progress=False)
+        build_release(dataset, tmp_path / "p", "1.0.1", parent=release)
+    manifest = build_release(dataset, tmp_path / "m", "1.1.0", parent=release)
     assert sorted(manifest.trials) == ["r0", "r1", "r2", "r3", "s0"]
 
 
@@ -92,21 +92,21 @@ def test_removed_trials_need_a_major_bump(tmp_path: Path, dataset: Path, release
     with uwlpd.DatasetWriter.open(dataset) as ds:
         ds.delete_trial("r2")
     with pytest.raises(VersionBumpError, match="trial r2 removed"):
-        build_release(dataset, tmp_path / "m", "1.1.0", parent=release, progress=False)
+        build_release(dataset, tmp_path / "m", "1.1.0", parent=release)
 
 
 def test_patch_may_reencode(tmp_path: Path, dataset: Path, release: Path) -> None:
     from uwlpd.store.convert import convert_dataset
 
     convert_dataset(str(dataset), str(tmp_path / "ds.h5"))
-    manifest = build_release(tmp_path / "ds.h5", tmp_path / "p", "1.0.1", parent=release, progress=False)
+    manifest = build_release(tmp_path / "ds.h5", tmp_path / "p", "1.0.1", parent=release)
     assert manifest.store == "dataset.h5"
     assert diff_releases(release, tmp_path / "p").same_content
 
 
 def test_version_must_grow(tmp_path: Path, dataset: Path, release: Path) -> None:
     with pytest.raises(VersionBumpError, match="must be greater"):
-        build_release(dataset, tmp_path / "same", "1.0.0", parent=release, progress=False)
+        build_release(dataset, tmp_path / "same", "1.0.0", parent=release)
 
 
 @pytest.mark.parametrize(("old", "new", "kind"), [

@@ -25,7 +25,7 @@ def test_hash_files_in_parallel(tmp_path: Path) -> None:
         (tmp_path / "d" / str(i % 3) / f"f{i}").write_bytes(bytes([i]) * (1000 * i))
     tree = FileTree.at(tmp_path)
     sizes = tree.sizes()
-    out = hash_files(tree, sizes, sizes=sizes, workers=3, progress=False)
+    out = hash_files(tree, sizes, sizes=sizes, workers=3)
     assert list(out) == sorted(sizes)
     for path, entry in out.items():
         assert entry.sha256 == hashlib.sha256((tmp_path / path).read_bytes()).hexdigest()
@@ -33,7 +33,7 @@ def test_hash_files_in_parallel(tmp_path: Path) -> None:
 
 def test_unreadable_file_is_reported(tmp_path: Path) -> None:
     seen: dict[str, str] = {}
-    out = hash_files(FileTree.at(tmp_path), ["gone"], progress=False,
+    out = hash_files(FileTree.at(tmp_path), ["gone"],
                      on_error=lambda p, e: seen.update({p: type(e).__name__}))
     assert out == {} and seen == {"gone": "FileNotFoundError"}
 
@@ -44,4 +44,4 @@ def test_unreachable_storage_is_a_typed_error(s3_endpoint: str) -> None:
 
     closed_port = {"endpoint_url": "http://127.0.0.1:9", "config_kwargs": {"retries": {"max_attempts": 1}}}
     with pytest.raises(ReleaseStorageError, match=r"storage error while working on s3://nowhere/x"):
-        verify_release("s3://nowhere/x", storage_options=closed_port, progress=False)
+        verify_release("s3://nowhere/x", storage_options=closed_port)

@@ -98,7 +98,7 @@ def test_load_dataset_gives_exactly_the_tables(release: Path, hf: Any, tmp_path:
 
 def test_a_release_without_splits_has_no_splits_config(tmp_path: Path, dataset: Path, hf: Any) -> None:
     out = tmp_path / "nosplits"
-    build_release(dataset, out, "1.0.0", progress=False)
+    build_release(dataset, out, "1.0.0")
     assert pq.read_table(out / "splits.parquet").num_rows == 0
     assert [c["config_name"] for c in _front_matter(out)["configs"]] == ["trials", "frames"]
     assert hf.get_dataset_config_names(str(out)) == ["trials", "frames"]

@@ -40,7 +40,7 @@ def _secret(tmp_path: Path) -> Path:
 def test_build_refuses_a_link_in_the_dataset(tmp_path: Path, dataset: Path) -> None:
     os.symlink(_secret(tmp_path), dataset / "trials" / "r0" / "notes.txt")
     with pytest.raises(ReleasePathError, match=r"trials/r0/notes\.txt: symbolic link"):
-        build_release(dataset, tmp_path / "out", "1.0.0", progress=False)
+        build_release(dataset, tmp_path / "out", "1.0.0")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["ds.zarr", "secret.txt"]
 
 
@@ -50,7 +50,7 @@ def test_build_refuses_a_linked_directory(tmp_path: Path, dataset: Path) -> None
     shutil.rmtree(dataset / "trials" / "r2")
     os.symlink(elsewhere, dataset / "trials" / "r2")
     with pytest.raises(ReleasePathError, match=r"trials/r2: symbolic link"):
-        build_release(dataset, tmp_path / "out", "1.0.0", progress=False)
+        build_release(dataset, tmp_path / "out", "1.0.0")
     assert not (tmp_path / "out").exists()
 
 
@@ -61,7 +61,7 @@ def test_verify_reports_links_and_never_reads_them(tmp_path: Path, release: Path
     target.unlink()
     os.symlink(saved, target)  # same bytes, but through a link
     os.symlink(_secret(tmp_path), release / "dataset.zarr" / "extra.txt")
-    report = verify_release(release, progress=False)
+    report = verify_release(release)
     assert not report.ok
     assert report.unsafe == {"trials.csv": "symbolic link, never followed",
                              "dataset.zarr/extra.txt": "symbolic link, never followed"}
@@ -74,7 +74,7 @@ def test_verify_refuses_a_linked_manifest(tmp_path: Path, release: Path) -> None
     shutil.move(release / MANIFEST_NAME, saved)
     os.symlink(saved, release / MANIFEST_NAME)
     with pytest.raises(ReleasePathError, match=r"manifest\.json: symbolic link"):
-        verify_release(release, progress=False)
+        verify_release(release)
 
 
 def test_publish_refuses_a_link_and_uploads_nothing(tmp_path: Path, release: Path) -> None:
@@ -85,7 +85,7 @@ def test_publish_refuses_a_link_and_uploads_nothing(tmp_path: Path, release: Pat
     secret.write_bytes(content)  # same size and hash as the manifest says: only the link is wrong
     os.symlink(secret, target)
     with pytest.raises(ReleasePathError, match=r"README\.md: symbolic link"):
-        publish_release(release, str(tmp_path / "pub"), progress=False)
+        publish_release(release, str(tmp_path / "pub"))
     assert not (tmp_path / "pub").exists()
 
 
@@ -133,9 +133,9 @@ def test_file_paths_outside_the_release_are_refused(release: Path) -> None:
     data["files"]["../../etc/passwd"] = {"sha256": "0" * 64, "size": 1}
     (release / MANIFEST_NAME).write_text(json.dumps(data))
     with pytest.raises(ManifestError, match=r"files: file '\.\./\.\./etc/passwd' must be a relative path"):
-        verify_release(release, progress=False)
+        verify_release(release)
     with pytest.raises(ManifestError, match="files: file"):
-        publish_release(release, str(release.parent / "pub"), progress=False)
+        publish_release(release, str(release.parent / "pub"))
     assert not (release.parent / "pub").exists()
 
 
@@ -145,7 +145,7 @@ def test_staging_leftovers_are_never_released(tmp_path: Path, dataset: Path) -> 
     (dataset / "trials" / "r0" / "zarr.feed.partial").write_text("{}")
     half = dataset / "trials" / ".partial-r9-0a1b2c3d4e5f"
     shutil.copytree(dataset / "trials" / "r1", half)
-    manifest = build_release(dataset, tmp_path / "out", "1.0.0", progress=False)
+    manifest = build_release(dataset, tmp_path / "out", "1.0.0")
     listed = set(manifest.files)
     assert not [p for p in listed if ".partial" in p or "/." in p]
     on_disk = {p.relative_to(tmp_path / "out").as_posix() for p in (tmp_path / "out").rglob("*") if p.is_file()}

@@ -32,7 +32,7 @@ def keys(tmp_path: Path) -> tuple[Path, Path]:
 
 @pytest.fixture
 def signed(release: Path, keys: tuple[Path, Path]) -> Path:
-    sign_release(release, keys[0], progress=False)
+    sign_release(release, keys[0])
     return release
 
 
@@ -50,10 +50,10 @@ def test_keygen_files(tmp_path: Path) -> None:
 def test_signed_release_verifies(signed: Path, keys: tuple[Path, Path]) -> None:
     record = json.loads((signed / SIGNATURE_NAME).read_text())
     assert record["algorithm"] == "ed25519" and record["key_id"] == key_id(load_public_key(keys[1]))
-    report = verify_release(signed, public_key=keys[1], progress=False)
+    report = verify_release(signed, public_key=keys[1])
     assert report.ok and report.signature_key == record["key_id"] and report.signature_error is None
     assert report.digests_checked == 4 and report.extra == []  # the signature is not an extra file
-    assert verify_release(signed, progress=False).ok  # without a key the signature is not checked
+    assert verify_release(signed).ok  # without a key the signature is not checked
 
 
 def test_every_one_byte_edit_of_the_manifest_breaks_the_signature(signed: Path, keys: tuple[Path, Path]) -> None:
@@ -73,7 +73,7 @@ def test_one_byte_edit_of_the_manifest_fails_verify(signed: Path, keys: tuple[Pa
     position = random.Random(seed).randrange(len(data))
     data[position] ^= 0x20
     (signed / MANIFEST_NAME).write_bytes(bytes(data))
-    report = verify_release(signed, public_key=keys[1], progress=False)
+    report = verify_release(signed, public_key=keys[1])
     assert not report.ok
     assert report.problems() == [f"signature: {MANIFEST_NAME} changed after it was signed (its sha256 differs "
                                  "from the signed one)"]
@@ -88,11 +88,11 @@ def test_one_byte_edit_of_any_data_file_fails(signed: Path, keys: tuple[Path, Pa
         edited = bytearray(original)
         edited[rng.randrange(len(edited))] ^= 0x01
         path.write_bytes(bytes(edited))
-        report = verify_release(signed, public_key=keys[1], progress=False)
+        report = verify_release(signed, public_key=keys[1])
         assert report.changed == {relpath: "sha256 differs from the manifest"}, relpath
         assert not report.ok and report.signature_error is None
         path.write_bytes(original)
-    assert verify_release(signed, public_key=keys[1], progress=False).ok
+    assert verify_release(signed, public_key=keys[1]).ok
 
 
 def _reissue_manifest(release: Path) -> None:
@@ -107,25 +107,25 @@ def _reissue_manifest(release: Path) -> None:
     assert trials["r1"] != manifest.trials["r1"]
     tree = FileTree.at(release)
     sizes = {p: s for p, s in tree.sizes().items() if p not in (MANIFEST_NAME, SIGNATURE_NAME)}
-    files = hash_files(tree, sizes, progress=False)
+    files = hash_files(tree, sizes)
     forged = manifest.model_copy(update={"files": files, "trials": trials})
     (release / MANIFEST_NAME).write_bytes(manifest_bytes(forged))
 
 
 def test_consistent_edit_fails_only_with_the_key(signed: Path, keys: tuple[Path, Path]) -> None:
     _reissue_manifest(signed)
-    assert verify_release(signed, progress=False).ok  # hashes and digests all match the new manifest
-    report = verify_release(signed, public_key=keys[1], progress=False)
+    assert verify_release(signed).ok  # hashes and digests all match the new manifest
+    report = verify_release(signed, public_key=keys[1])
     assert not report.ok and "changed after it was signed" in str(report.signature_error)
     record = json.loads((signed / SIGNATURE_NAME).read_text())
     record["manifest_sha256"] = manifest_digest((signed / MANIFEST_NAME).read_bytes())  # forged to match
     (signed / SIGNATURE_NAME).write_text(json.dumps(record))
-    report = verify_release(signed, public_key=keys[1], progress=False)
+    report = verify_release(signed, public_key=keys[1])
     assert str(report.signature_error).startswith(f"the signature does not match {MANIFEST_NAME}")
 
 
 def test_unsigned_release_fails_with_a_key(release: Path, keys: tuple[Path, Path]) -> None:
-    report = verify_release(release, public_key=keys[1], progress=False)
+    report = verify_release(release, public_key=keys[1])
     assert not report.ok and report.checked == 0
     assert report.problems() == [f"signature: the release is not signed (no {SIGNATURE_NAME}), so it cannot be "
                                  f"checked against key {key_id(load_public_key(keys[1]))}"]
@@ -133,18 +133,18 @@ def test_unsigned_release_fails_with_a_key(release: Path, keys: tuple[Path, Path
 
 def test_wrong_key_and_forged_signature(tmp_path: Path, signed: Path, keys: tuple[Path, Path]) -> None:
     _, other, other_id = generate_keypair(tmp_path / "other")
-    report = verify_release(signed, public_key=other, progress=False)
+    report = verify_release(signed, public_key=other)
     assert f"not with the given public key {other_id}" in str(report.signature_error)
     record = json.loads((signed / SIGNATURE_NAME).read_text())
     raw = bytearray(base64.b64decode(record["signature"]))
     raw[5] ^= 0x01
     record["signature"] = base64.b64encode(bytes(raw)).decode()
     (signed / SIGNATURE_NAME).write_text(json.dumps(record))
-    report = verify_release(signed, public_key=keys[1], progress=False)
+    report = verify_release(signed, public_key=keys[1])
     assert report.signature_error == (f"the signature does not match {MANIFEST_NAME} and public key "
                                       f"{key_id(load_public_key(keys[1]))}")
     (signed / SIGNATURE_NAME).write_text("not json")
-    assert verify_release(signed, public_key=keys[1], progress=False).signature_error == (
+    assert verify_release(signed, public_key=keys[1]).signature_error == (
         f"{SIGNATURE_NAME} is not a uwlpd signature file")
 
 
@@ -152,27 +152,27 @@ def test_sign_refuses_a_damaged_or_signed_release(release: Path, keys: tuple[Pat
     original = (release / "trials.csv").read_bytes()
     (release / "trials.csv").write_text("tampered")
     with pytest.raises(ReleaseVerifyError, match=r"changed: trials\.csv"):
-        sign_release(release, keys[0], progress=False)
+        sign_release(release, keys[0])
     assert not (release / SIGNATURE_NAME).exists()
     (release / "trials.csv").write_bytes(original)
-    sign_release(release, keys[0], progress=False)
+    sign_release(release, keys[0])
     with pytest.raises(ReleaseExistsError, match="already signed"):
-        sign_release(release, keys[0], progress=False)
+        sign_release(release, keys[0])
 
 
 def test_bad_key_files(tmp_path: Path, release: Path, keys: tuple[Path, Path]) -> None:
     with pytest.raises(SignatureError, match="not an unencrypted PEM private key"):
-        sign_release(release, keys[1], progress=False)
+        sign_release(release, keys[1])
     with pytest.raises(SignatureError, match="not a PEM or OpenSSH public key"):
-        verify_release(release, public_key=keys[0], progress=False)
+        verify_release(release, public_key=keys[0])
     with pytest.raises(SignatureError, match="cannot read the public key"):
-        verify_release(release, public_key=tmp_path / "nope.pub", progress=False)
+        verify_release(release, public_key=tmp_path / "nope.pub")
 
 
 def test_signed_release_publishes_with_its_signature(signed: Path, keys: tuple[Path, Path]) -> None:
     url = "memory://uwlpd-signed/1.0.0"
-    publish_release(signed, url, progress=False)
-    report = verify_release(url, public_key=keys[1], progress=False)
+    publish_release(signed, url)
+    report = verify_release(url, public_key=keys[1])
     assert report.ok and report.signature_key is not None and report.digests_checked == 4
 
 

@@ -36,7 +36,7 @@ def test_release_with_site(tmp_path: Path, dataset: Path) -> None:
 
 
 def test_release_without_site_has_none(tmp_path: Path, dataset: Path) -> None:
-    build_release(dataset, tmp_path / "rel", "1.0.0", progress=False)
+    build_release(dataset, tmp_path / "rel", "1.0.0")
     assert not (tmp_path / "rel" / "site").exists()
     assert "site/index.html" not in (tmp_path / "rel" / CARD_NAME).read_text()
 
@@ -48,6 +48,6 @@ def test_site_builder_is_passed_the_release_store(tmp_path: Path, dataset: Path)
         seen.append((store, folder))
         build_site(store, folder, params=SiteParams(tile_width_px=32))
 
-    manifest = build_release(dataset, tmp_path / "rel", "1.0.0", progress=False, site=builder)
+    manifest = build_release(dataset, tmp_path / "rel", "1.0.0", site=builder)
     assert [(s.name, f.name) for s, f in seen] == [("dataset.zarr", "site")]
     assert manifest.files["site/build-record.json"].size > 0

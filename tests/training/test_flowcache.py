@@ -14,8 +14,10 @@ from uwlpd.cli.main import cli
 from uwlpd.errors import LoaderError
 from uwlpd.loaders import FrameDataset
 from uwlpd.loaders.flowcache import FLOW_CACHE, precompute_flow
+from uwlpd.progress import ProgressEvent
 
 from ..loaders.conftest import SIZE, make_dataset
+from ..progress_checks import completed_task
 
 
 @pytest.fixture
@@ -51,7 +53,10 @@ def test_a_cache_of_another_size_is_not_used(cached: Path) -> None:
 
 def test_precompute_skips_current_trials_and_keeps_everything_else(cached: Path) -> None:
     before = uwlpd.open_dataset(cached).trial("r0")
-    assert precompute_flow(cached, size=SIZE) == ["s0"]
+    events: list[ProgressEvent] = []
+    assert precompute_flow(cached, size=SIZE, progress=events.append) == ["s0"]
+    done = completed_task(events, "flow", 3, "trial")
+    assert [(e.item, e.info["written"]) for e in done[1:]] == [("r0", False), ("r1", False), ("s0", True)]
     after = uwlpd.open_dataset(cached).trial("r0")
     assert set(after.arrays) == set(before.arrays)
     assert after.thermal.attrs["scale_factor"] == before.thermal.attrs["scale_factor"]

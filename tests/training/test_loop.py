@@ -21,8 +21,7 @@ def _weights(run: Path) -> dict[str, torch.Tensor]:
 
 def test_a_run_writes_its_directory(dataset: Path, tmp_path: Path) -> None:
     params = fast_params(keep_checkpoints=2, workers=1)
-    result = train(DataSelection(dataset=str(dataset), query='domain == "robot"'), tmp_path / "run", params,
-                   progress=False)
+    result = train(DataSelection(dataset=str(dataset), query='domain == "robot"'), tmp_path / "run", params)
     run = RunDir(tmp_path / "run")
     info = run.read_info()
     assert (result.start_step, result.step) == (0, 3)
@@ -38,10 +37,10 @@ def test_a_run_writes_its_directory(dataset: Path, tmp_path: Path) -> None:
 
 def test_resume_continues_from_the_last_checkpoint(dataset: Path, tmp_path: Path) -> None:
     data = DataSelection(dataset=str(dataset))
-    train(data, tmp_path / "straight", fast_params(steps=3), progress=False)
-    train(data, tmp_path / "stopped", fast_params(steps=1), progress=False)
+    train(data, tmp_path / "straight", fast_params(steps=3))
+    train(data, tmp_path / "stopped", fast_params(steps=1))
     run = RunDir(tmp_path / "stopped")
-    result = train(data, run.path, fast_params(steps=3), resume=True, progress=False)
+    result = train(data, run.path, fast_params(steps=3), resume=True)
     assert (result.start_step, result.step) == (2, 4)
     state = load_checkpoint(run.path)
     assert state["step"] == 4 and state["optimizer"]["state"][0]["step"] == 4
@@ -52,34 +51,33 @@ def test_resume_continues_from_the_last_checkpoint(dataset: Path, tmp_path: Path
 
 def test_resume_drops_metrics_logged_after_the_checkpoint(dataset: Path, tmp_path: Path) -> None:
     data = DataSelection(dataset=str(dataset))
-    train(data, tmp_path / "run", fast_params(), progress=False)
+    train(data, tmp_path / "run", fast_params())
     run = RunDir(tmp_path / "run")
     run.checkpoint(3).unlink()  # as if the run died after logging step 3
-    train(data, run.path, fast_params(), resume=True, progress=False)
+    train(data, run.path, fast_params(), resume=True)
     assert [r["step"] for r in read_metrics(run)] == [1, 2, 3]
 
 
 def test_a_used_run_directory_needs_resume_and_the_same_recipe(dataset: Path, tmp_path: Path) -> None:
     data = DataSelection(dataset=str(dataset))
-    train(data, tmp_path / "run", fast_params(steps=1), progress=False)
+    train(data, tmp_path / "run", fast_params(steps=1))
     with pytest.raises(RunDirError, match="--resume"):
-        train(data, tmp_path / "run", fast_params(steps=1), progress=False)
+        train(data, tmp_path / "run", fast_params(steps=1))
     with pytest.raises(RunDirError, match="batch_size"):
-        train(data, tmp_path / "run", fast_params(steps=2, batch_size=3), resume=True, progress=False)
+        train(data, tmp_path / "run", fast_params(steps=2, batch_size=3), resume=True)
     with pytest.raises(RunDirError, match="data selection"):
         train(DataSelection(dataset=str(dataset), query="fill > 0"), tmp_path / "run", fast_params(steps=2),
-              resume=True, progress=False)
+              resume=True)
     with pytest.raises(RunDirError, match="not a run directory"):
-        train(data, tmp_path / "none", fast_params(), resume=True, progress=False)
-    done = train(data, tmp_path / "run", fast_params(steps=1), resume=True, progress=False)
+        train(data, tmp_path / "none", fast_params(), resume=True)
+    done = train(data, tmp_path / "run", fast_params(steps=1), resume=True)
     assert done.step == done.start_step == 2
 
 
 @pytest.mark.parametrize(("model", "fusion"), [("mf-fcn", "early"), ("lstm-fcn", "late")])
 def test_sequence_networks_train(dataset: Path, tmp_path: Path, model: str, fusion: str) -> None:
     params = fast_params(model=model, fusion=fusion, pretrain_steps=1, steps=1, batch_size=1)
-    result = train(DataSelection(dataset=str(dataset), trials=("r1",)), tmp_path / "run", params,
-                   progress=False)
+    result = train(DataSelection(dataset=str(dataset), trials=("r1",)), tmp_path / "run", params)
     assert result.step == 2 and result.loss is not None
     assert json.loads((tmp_path / "run" / "run.json").read_text())["model"]["name"] == model
 
@@ -87,7 +85,7 @@ def test_sequence_networks_train(dataset: Path, tmp_path: Path, model: str, fusi
 def test_init_copies_the_weights_that_fit(dataset: Path, tmp_path: Path) -> None:
     from uwlpd.models import build_model
 
-    train(DataSelection(dataset=str(dataset)), tmp_path / "fcn", fast_params(steps=1), progress=False)
+    train(DataSelection(dataset=str(dataset)), tmp_path / "fcn", fast_params(steps=1))
     lstm = build_model("lstm-fcn", "gray+flow")
     copied = init_weights(lstm, tmp_path / "fcn")
     fcn = _weights(tmp_path / "fcn")
@@ -98,17 +96,16 @@ def test_init_copies_the_weights_that_fit(dataset: Path, tmp_path: Path) -> None
 def test_tracking_on_sim_trials(dataset: Path, tmp_path: Path) -> None:
     params = fast_params(model="lstm-fcn", inputs="objects", label="liquid_all", pretrain_steps=0, steps=1,
                          batch_size=1)
-    result = train(DataSelection(dataset=str(dataset), query='domain == "sim"'), tmp_path / "run", params,
-                   progress=False)
+    result = train(DataSelection(dataset=str(dataset), query='domain == "sim"'), tmp_path / "run", params)
     assert result.step == 1 and RunDir(tmp_path / "run").read_info().trial_ids == ["s0"]
 
 
 def test_resume_before_the_first_checkpoint_starts_over(dataset: Path, tmp_path: Path) -> None:
     data = DataSelection(dataset=str(dataset))
-    train(data, tmp_path / "run", fast_params(steps=1), progress=False)
+    train(data, tmp_path / "run", fast_params(steps=1))
     run = RunDir(tmp_path / "run")
     for step in run.checkpoint_steps():
         run.checkpoint(step).unlink()
-    result = train(data, run.path, fast_params(steps=1), resume=True, progress=False)
+    result = train(data, run.path, fast_params(steps=1), resume=True)
     assert (result.start_step, result.step) == (0, 2)
     assert [r["step"] for r in read_metrics(run)] == [1, 2]

@@ -13,9 +13,11 @@ from click.testing import CliRunner
 import uwlpd
 from uwlpd.cli.main import cli
 from uwlpd.demo import run_demo
+from uwlpd.progress import ProgressEvent
 from uwlpd.viz.trial import registered_thermal
 
 from ..conftest import make_sim
+from ..progress_checks import completed_task
 
 rr = pytest.importorskip("rerun")
 
@@ -102,8 +104,11 @@ def test_every_nth_frame_keeps_index_and_time(demo: Path, tmp_path: Path) -> Non
 
     with uwlpd.open_dataset(demo) as ds:
         trial = ds.trials[ds.trial_ids[0]]
-        result = export_rerun(ds, trial.id, tmp_path / "e.rrd", every=5)
+        events: list[ProgressEvent] = []
+        result = export_rerun(ds, trial.id, tmp_path / "e.rrd", every=5, progress=events.append)
         stamps_ns = trial.time_ns[:]
+    frames = completed_task(events, "export rerun", 3, "frame")
+    assert [e.info["frame"] for e in frames[1:]] == [0, 5, 10]
     timed, _ = read_rrd(tmp_path / "e.rrd")
     assert result.frames == 3 and sorted(timed["/camera/depth"]) == [0, 5, 10]
     assert int(timed["/camera/depth"][10]["time"].value) == stamps_ns[10]

@@ -14,10 +14,12 @@ from click.testing import CliRunner
 import uwlpd
 from uwlpd.cli.main import cli
 from uwlpd.errors import QueryError, SiteError, SiteExistsError
+from uwlpd.progress import ProgressEvent
 from uwlpd.viz.site import SiteParams, build_site
 from uwlpd.viz.site import build as site_build
 from uwlpd.viz.site.build import RECORD_NAME, read_record
 
+from ..progress_checks import completed_task
 from .site_data import CALIBRATION_ID, ROBOT, SIM_ID, TILE_WIDTH_PX, make_site_dataset, robot_trial
 
 PARAMS = SiteParams(tile_width_px=TILE_WIDTH_PX)
@@ -83,8 +85,12 @@ def test_unchanged_trials_are_not_rebuilt(dataset: Path, tmp_path: Path) -> None
         meta, arrays = robot_trial("r-mug-60", 1)
         arrays["labels/liquid"] = np.zeros_like(arrays["labels/liquid"])
         writer.add_trial(meta, arrays, overwrite=True)
-    third = build_site(dataset, site, params=PARAMS)
+    events: list[ProgressEvent] = []
+    third = build_site(dataset, site, params=PARAMS, progress=events.append)
     assert third.built == ["r-mug-60"] and third.reused == [t for t in ALL if t != "r-mug-60"]
+    counted = completed_task(events, "site", len(ALL), "trial")
+    assert sorted(e.item for e in counted[1:]) == sorted(ALL)  # type: ignore[type-var]
+    assert [e.item for e in counted[1:] if not e.info["reused"]] == ["r-mug-60"]
     assert page_data(site, "r-mug-60")["area_px"] == [0] * ROBOT["r-mug-60"][2]
     bigger = build_site(dataset, site, params=SiteParams(tile_width_px=TILE_WIDTH_PX + 16))
     assert bigger.built == ALL  # other parameters: every trial's pictures change

@@ -15,7 +15,7 @@ import os
 import re
 import warnings
 import zipfile
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Iterable, Mapping
 from typing import ClassVar, Literal
 
 import numpy as np
@@ -38,6 +38,7 @@ from uwlpd.meta.calibration import (
     ModelResiduals,
 )
 from uwlpd.meta.geometry import Lens
+from uwlpd.progress import Progress, ProgressTask
 from uwlpd.recordings.compressed import DEFAULT_MAX_IMAGE_PIXELS
 
 DISAGREEMENT_FACTOR = 3.0
@@ -102,7 +103,7 @@ def detect_view(frame: BoardFrame, board: BoardSpec) -> tuple[np.ndarray | None,
 
 def calibrate(
     frames: Iterable[BoardFrame], params: CalibrationParams | None = None, *, calibration_id: str = "calibration",
-    source: str = "", lenses: Mapping[str, LensMeta] | None = None, progress: Callable[[], None] | None = None,
+    source: str = "", lenses: Mapping[str, LensMeta] | None = None, progress: Progress | None = None,
 ) -> Calibration:
     """Fit the thermal -> color map over every view where both cameras see the board.
 
@@ -111,6 +112,8 @@ def calibrate(
             A camera's lens is, in this order: estimated from the views when
             ``params.estimate_lenses`` names it (asking for that and giving a file is an error),
             the given one, the recording's CameraInfo when it has distortion, or none.
+        progress: gets a ``"calibrate"`` task in views: ``total`` unknown until every view is
+            read (then one last event sets it), each event naming the view just searched.
 
     Raises:
         CalibrationError: fewer than ``min_frames`` views with a board in both cameras (saying
@@ -124,6 +127,7 @@ def calibrate(
     depths: dict[str, np.ndarray | None] = {}
     sizes: dict[Camera, tuple[int, int]] = {}
     infos: dict[str, LensMeta] = {}
+    counter = ProgressTask(progress, "calibrate", None, "view")
     for frame in frames:
         here: dict[Camera, tuple[int, int]] = {"color": _size(frame.color), "thermal": _size(frame.thermal)}
         sizes = sizes or here
@@ -141,8 +145,8 @@ def calibrate(
                 (report.found_color if camera == "color" else report.found_thermal).append(frame.name)
         if found[0] is not None and found[1] is not None:
             depths[frame.name] = corner_inverse_depth(frame.depth, found[0])
-        if progress is not None:
-            progress()
+        counter.advance(item=frame.name)
+    counter.finish()
     if not sizes:
         raise CalibrationError(f"{where}: no frames to calibrate from")
     report.corners_color, report.corners_thermal = corners["color"], corners["thermal"]
@@ -326,12 +330,13 @@ def calibration_id_for(path: str) -> str:
 
 def calibrate_path(path: str, params: CalibrationParams | None = None, *,
                    topics: Mapping[str, str | None] | None = None, lenses: Mapping[str, LensMeta] | None = None,
-                   progress: Callable[[], None] | None = None) -> Calibration:
+                   progress: Progress | None = None) -> Calibration:
     """Calibrate from a board recording or a folder of image pairs.
 
     Args:
         topics: ``{"color": ..., "thermal": ..., "depth": ...}`` topic overrides for a recording.
         lenses: lenses given by the user, by camera.
+        progress: a ``"calibrate"`` task in views, as in :func:`calibrate`.
     """
     params = params or CalibrationParams()
     frames = board_frames(path, params.every, topics, params.max_image_pixels)

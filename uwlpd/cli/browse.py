@@ -3,28 +3,10 @@
 from __future__ import annotations
 
 import click
-from tqdm import tqdm
 
-from uwlpd.cli.common import handle_errors
+from uwlpd.cli.common import ProgressBars, handle_errors
 from uwlpd.meta.base import validate_model
 from uwlpd.viz.site import SiteParams, build_site
-
-
-class SiteProgress:
-    """A tqdm bar over trials for :func:`build_site`'s progress callback."""
-
-    def __init__(self, desc: str = "browse") -> None:
-        self.bar: tqdm[None] | None = None
-        self.desc = desc
-
-    def __call__(self, _trial_id: str, total: int) -> None:
-        if self.bar is None:
-            self.bar = tqdm(total=total, desc=self.desc, unit="trial", disable=None)
-        self.bar.update()
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.close()
 
 
 @click.command("browse")
@@ -43,11 +25,8 @@ def browse(dataset: str, output: str, query: str | None, workers: int, tile_widt
     """Write a static HTML browser of DATASET to SITE: open SITE/index.html in any browser, or host it."""
     params: SiteParams = validate_model(SiteParams, {"tile_width_px": tile_width_px, "image_format": image_format},
                                         "site parameters")
-    progress = SiteProgress()
-    try:
-        report = build_site(dataset, output, query=query, workers=workers, params=params, progress=progress)
-    finally:
-        progress.close()
+    with ProgressBars(labels={"site": "browse"}) as bars:
+        report = build_site(dataset, output, query=query, workers=workers, params=params, progress=bars)
     click.echo(f"wrote {report.output / 'index.html'}: {len(report.trials)} trials ({len(report.built)} built, "
                f"{len(report.reused)} unchanged), {len(report.calibrations)} calibrations, "
                f"{report.total_bytes / 1e6:.1f} MB")

@@ -7,7 +7,7 @@ import warnings
 
 import click
 
-from uwlpd.cli.common import UserError, handle_errors, progress_bar
+from uwlpd.cli.common import ProgressBars, UserError, handle_errors
 from uwlpd.recordings.compressed import DEFAULT_MAX_IMAGE_PIXELS
 
 
@@ -71,8 +71,8 @@ def calibrate(source: str, output: str, board: str, max_rmse: float, min_frames:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", CalibrationWarning)  # the report below says them
-            with progress_bar(desc="calibrate", unit="view") as bar:
-                result = calibrate_path(source, params, topics=topics, lenses=lenses, progress=bar.update)
+            with ProgressBars() as bars:
+                result = calibrate_path(source, params, topics=topics, lenses=lenses, progress=bars)
     except CalibrationError as exc:
         report = exc.report
         if report is None or not report.views:

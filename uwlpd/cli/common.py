@@ -1,18 +1,21 @@
 """What every CLI command shares: clean messages and exit codes for library errors, the log
-level of -q/-v, and progress bars drawn only on a terminal."""
+level of -q/-v, and progress bars (of the library's progress events) drawn only on a terminal."""
 
 from __future__ import annotations
 
 import functools
 import logging
 import sys
-from collections.abc import Callable, Iterable
+import threading
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from types import TracebackType
 from typing import Any, TypeVar
 
 import click
 from tqdm import tqdm
 
 from uwlpd.errors import ParamsError, UwlpdError
+from uwlpd.progress import ProgressEvent, ProgressTask
 
 F = TypeVar("F", bound=Callable[..., Any])
 T = TypeVar("T")
@@ -105,9 +108,73 @@ def show_progress() -> bool:
     return sys.stderr.isatty() and logging.getLogger("uwlpd").getEffectiveLevel() < logging.ERROR
 
 
-def progress_bar(iterable: Iterable[T] | None = None, **kwargs: Any) -> tqdm[T]:
-    """A tqdm bar on standard error, drawn only when :func:`show_progress` (else silent)."""
-    return tqdm(iterable, disable=not show_progress(), **kwargs)
+def progress_over(items: Sequence[T], task: str, unit: str) -> Iterator[T]:
+    """``items`` one by one, counted as ``task`` on a :class:`ProgressBars` bar (a loop of the CLI's own)."""
+    with ProgressBars() as bars:
+        counter = ProgressTask(bars, task, len(items), unit)
+        for item in items:
+            yield item
+            counter.advance()
+
+
+class ProgressBars:
+    """The library's progress events (:mod:`uwlpd.progress`) as tqdm bars on standard error.
+
+    Pass it as a library call's ``progress``. One bar per task name, opened at the task's first
+    event and closed when the task is finished, or at the latest when this is closed (use it as
+    a context manager). Bars are drawn only when :func:`show_progress` (decided when it is made);
+    otherwise every event is dropped. A lock serializes events from several threads.
+
+    Args:
+        labels: a bar's label by task name (default: the task name), e.g. ``{"site": "browse"}``.
+        postfix: keys of the events' ``info`` shown after the bar, e.g. ``("phase", "loss")``.
+        leave: keep a finished bar on the screen.
+        enabled: draw bars (default :func:`show_progress`).
+    """
+
+    def __init__(self, labels: Mapping[str, str] | None = None, postfix: Sequence[str] = (), *,
+                 leave: bool = True, enabled: bool | None = None) -> None:
+        self.enabled = show_progress() if enabled is None else enabled
+        self.labels, self.postfix, self.leave = dict(labels or {}), tuple(postfix), leave
+        self._bars: dict[str, tqdm[None]] = {}
+        self._lock = threading.Lock()
+
+    def __call__(self, event: ProgressEvent) -> None:
+        if not self.enabled:
+            return
+        with self._lock:
+            bar = self._bars.get(event.task)
+            if bar is None:
+                bar = tqdm(total=event.total, initial=event.done, desc=self.labels.get(event.task, event.task),
+                           unit=event.unit, unit_scale=event.unit == "B", leave=self.leave, file=sys.stderr)
+                self._bars[event.task] = bar
+            if event.total != bar.total:
+                bar.total = event.total
+            shown = {key: _postfix_text(event.info[key]) for key in self.postfix if key in event.info}
+            if shown:
+                bar.set_postfix(shown, refresh=False)
+            bar.update(event.done - bar.n)
+            if event.finished:
+                bar.close()
+                del self._bars[event.task]
+
+    def close(self) -> None:
+        """Close every bar still open (a task that failed or stopped early)."""
+        with self._lock:
+            for bar in self._bars.values():
+                bar.close()
+            self._bars.clear()
+
+    def __enter__(self) -> ProgressBars:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
+
+def _postfix_text(value: object) -> str:
+    return f"{value:.4f}" if isinstance(value, float) else str(value)
 
 
 # --- storage options ------------------------------------------------------------------------

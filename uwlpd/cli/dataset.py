@@ -8,7 +8,7 @@ from typing import Any
 
 import click
 
-from uwlpd.cli.common import UserError, handle_errors, progress_bar, storage_option_flags
+from uwlpd.cli.common import ProgressBars, UserError, handle_errors, storage_option_flags
 from uwlpd.errors import DatasetExistsError
 from uwlpd.store.catalog import Catalog
 from uwlpd.store.convert import convert_dataset
@@ -125,8 +125,8 @@ def _query_text(selected: Catalog, fmt: str) -> str:
 def _query_frames(dataset: str, expression: str, fmt: str, output: str | None,
                   storage_options: dict[str, object]) -> None:
     with open_dataset(dataset, storage_options=storage_options) as ds:
-        with progress_bar(total=len(ds.trial_ids), desc="frame index", unit="trial", leave=False) as bar:
-            table = ds.frame_table(progress=lambda _tid: bar.update())
+        with ProgressBars(leave=False) as bars:
+            table = ds.frame_table(progress=bars)
         selected = table.query(expression)
     _answer(selected, "frame", _frames_text, fmt, output)
 
@@ -207,11 +207,9 @@ def convert(source: str, destination: str, fmt: str | None, color_codec: str | N
     from uwlpd.meta.color_codec import parse_color_codec
 
     codec = None if color_codec is None else parse_color_codec(color_codec)
-    with open_dataset(source, storage_options=storage_options) as ds:
-        total = len(ds.trial_ids)
-    with progress_bar(total=total, desc="convert", unit="trial") as bar:
+    with ProgressBars() as bars:
         try:
-            count = convert_dataset(source, destination, format=fmt, progress=lambda _tid: bar.update(),
+            count = convert_dataset(source, destination, format=fmt, progress=bars,
                                      wait_s=wait_s, overwrite=overwrite, color_codec=codec,
                                      storage_options=storage_options)
         except DatasetExistsError as exc:

@@ -6,6 +6,7 @@ import click
 
 from uwlpd.cli.common import handle_errors
 from uwlpd.cli.dataset import describe
+from uwlpd.progress import ProgressEvent
 from uwlpd.store.dataset import open_dataset
 
 
@@ -23,7 +24,7 @@ def demo(out_dir: str, trials: int, frames: int, scale: float, seed: int, worker
     from uwlpd.demo import run_demo
 
     result = run_demo(out_dir, trials=trials, frames=frames, scale=scale, seed=seed, workers=workers,
-                      progress=lambda message: click.echo(f"- {message}"))
+                      progress=_say)
     with open_dataset(result.dataset) as ds:
         click.echo("\n" + describe(ds))
     click.echo(f"\nquery: {result.query}")
@@ -35,6 +36,12 @@ def demo(out_dir: str, trials: int, frames: int, scale: float, seed: int, worker
     for image in result.images:
         click.echo(f"  image:        {image}")
     click.echo(f"try: uwlpd query {result.dataset} 'fill >= 60' --format ids")
+
+
+def _say(event: ProgressEvent) -> None:
+    """Each finished stage of the demo as a line on stdout (the demo's report, not a bar)."""
+    if event.item is not None:
+        click.echo(f"- {event.item}")
 
 
 def register(group: click.Group) -> None:

@@ -6,7 +6,7 @@ import math
 
 import click
 
-from uwlpd.cli.common import UserError, handle_errors, progress_bar
+from uwlpd.cli.common import ProgressBars, UserError, handle_errors
 from uwlpd.cli.sim import parse_size
 
 
@@ -44,9 +44,8 @@ def evaluate(source: str, dataset: str, output: str, query: str | None, split: s
     params = EvalParams(slacks_px=parse_slacks(slack), size=parse_size(size) if size else None, step=step,
                         device=device)
     data = DataSelection(dataset=dataset, query=query, split=split, trials=trials or None)
-    total = len(data.trial_ids())
-    with progress_bar(total=total, desc="evaluate", unit="trial") as bar:
-        result = run(source, data, params, progress=lambda _t: bar.update())
+    with ProgressBars() as bars:
+        result = run(source, data, params, progress=bars)
     paths = write_evaluation(result, output)
     click.echo(f"{result.predictor} on {len(result.trial_ids)} trial(s), {result.frames} frames at "
                f"{result.size[0]}x{result.size[1]}")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from uwlpd.cli.common import handle_errors, progress_bar
+from uwlpd.cli.common import ProgressBars, handle_errors
 
 
 @click.group("export")
@@ -27,11 +27,8 @@ def rerun(dataset: str, trial_id: str, output: str, every: int, jpeg_quality: in
     from uwlpd.store.dataset import open_dataset
     from uwlpd.viz.rerun_export import export_rerun
 
-    with open_dataset(dataset) as ds:
-        frames = len(range(0, len(ds.trials[trial_id]), every))
-        with progress_bar(total=frames, desc="export rerun", unit="frame") as bar:
-            result = export_rerun(ds, trial_id, output, every=every, jpeg_quality=jpeg_quality,
-                                  progress=lambda _i: bar.update())
+    with open_dataset(dataset) as ds, ProgressBars() as bars:
+        result = export_rerun(ds, trial_id, output, every=every, jpeg_quality=jpeg_quality, progress=bars)
     for note in result.notes:
         click.echo(f"note: {note}", err=True)
     click.echo(f"wrote {result.frames} frames of {trial_id} to {result.path} ({', '.join(result.entities)})")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from uwlpd.cli.common import UserError, handle_errors, progress_bar, storage_option_flags
+from uwlpd.cli.common import ProgressBars, UserError, handle_errors, storage_option_flags
 from uwlpd.errors import IngestError
 from uwlpd.recordings.compressed import DEFAULT_MAX_IMAGE_PIXELS
 
@@ -55,11 +55,10 @@ def ingest(recordings: tuple[str, ...], calibration: str, output: str, fmt: str 
                             thermal_radiometry=None if radiometry is None else parse_radiometry(radiometry),
                             max_image_pixels=max_image_pixels, storage_options=storage_options,
                             color_codec=None if color_codec is None else parse_color_codec(color_codec))
-    with progress_bar(total=len(recordings), desc="ingest", unit="trial") as bar:
+    with ProgressBars() as bars:
         try:
-            report = run(recordings, calibration, output, options, progress=lambda _o: bar.update())
+            report = run(recordings, calibration, output, options, progress=bars)
         except IngestError as exc:
-            bar.close()
             raise UserError(str(exc)) from exc
     click.echo(report.summary())
 
@@ -71,13 +70,14 @@ def ingest(recordings: tuple[str, ...], calibration: str, output: str, fmt: str 
               help="Frame index, 0..T-1 (negative: from the end, -T..-1).")
 @click.option("-o", "--output", default=None, type=click.Path(dir_okay=False),
               help="PNG to write (default <trial>-<frame>.png).")
+@storage_option_flags("a remote DATASET")
 @handle_errors
-def show(dataset: str, trial_id: str, frame: int, output: str | None) -> None:
+def show(dataset: str, trial_id: str, frame: int, output: str | None, storage_options: dict[str, object]) -> None:
     """Write a PNG of one frame: color with the liquid mask, depth, registered thermal."""
     from uwlpd.store.dataset import open_dataset
     from uwlpd.viz.trial import write_trial_frame
 
-    with open_dataset(dataset) as ds:
+    with open_dataset(dataset, storage_options=storage_options) as ds:
         path = write_trial_frame(ds, ds.trials[trial_id], frame, output)
     click.echo(f"wrote {path}")
 

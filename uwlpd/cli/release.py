@@ -9,8 +9,7 @@ from typing import Any
 
 import click
 
-from uwlpd.cli.browse import SiteProgress
-from uwlpd.cli.common import UserError, handle_errors, show_progress, storage_option_flags
+from uwlpd.cli.common import ProgressBars, UserError, handle_errors, storage_option_flags
 from uwlpd.release.build import SiteBuilder, build_release
 from uwlpd.release.diff import diff_releases
 from uwlpd.release.publish import publish_release
@@ -41,9 +40,10 @@ def build(dataset: str, version: str, output: str, parent: str | None, splits: t
           workers: int | None, with_site: bool, storage_options: dict[str, Any]) -> None:
     """Build release VERSION of DATASET in a new directory OUTPUT."""
     chosen = splits_from_args(splits) if splits else None
-    site = _site_builder(workers or 1) if with_site else None
-    manifest = build_release(dataset, output, version, parent=parent, splits=chosen, workers=workers, site=site,
-                             progress=show_progress(), storage_options=storage_options)
+    with ProgressBars() as bars:
+        site = _site_builder(workers or 1, bars) if with_site else None
+        manifest = build_release(dataset, output, version, parent=parent, splits=chosen, workers=workers, site=site,
+                                 progress=bars, storage_options=storage_options)
     size = sum(f.size for f in manifest.files.values())
     click.echo(f"built {manifest.name} {manifest.version}: {len(manifest.trials)} trials, "
                f"{len(manifest.files)} files, {size / 1e6:.1f} MB -> {output}")
@@ -69,8 +69,9 @@ def build(dataset: str, version: str, output: str, parent: str | None, splits: t
 def verify(release_dir: str, public_key: str | None, no_digests: bool, workers: int | None,
            as_json: bool, storage_options: dict[str, Any]) -> None:
     """Check RELEASE against its manifest (signature, files, trial digests); exit 1 naming what differs."""
-    report = verify_release(release_dir, workers=workers, storage_options=storage_options,
-                            digests=not no_digests, public_key=public_key, progress=show_progress())
+    with ProgressBars() as bars:
+        report = verify_release(release_dir, workers=workers, storage_options=storage_options,
+                                digests=not no_digests, public_key=public_key, progress=bars)
     if as_json:
         click.echo(json.dumps({**asdict(report), "ok": report.ok, "problems": report.problems()}, indent=2,
                               sort_keys=True))
@@ -105,7 +106,8 @@ def keygen(output: str) -> None:
 @handle_errors
 def sign(release_dir: str, key: str, workers: int | None) -> None:
     """Verify the local RELEASE, then sign its manifest (RELEASE/manifest.json.sig)."""
-    path, key_name = sign_release(release_dir, key, workers=workers, progress=show_progress())
+    with ProgressBars() as bars:
+        path, key_name = sign_release(release_dir, key, workers=workers, progress=bars)
     click.echo(f"signed {release_dir} with key {key_name}: {path}")
 
 
@@ -113,10 +115,11 @@ def sign(release_dir: str, key: str, workers: int | None) -> None:
 @click.argument("a")
 @click.argument("b")
 @click.option("--json", "as_json", is_flag=True, help="Print the differences as JSON.")
+@storage_option_flags("remote releases A and B")
 @handle_errors
-def diff(a: str, b: str, as_json: bool) -> None:
+def diff(a: str, b: str, as_json: bool, storage_options: dict[str, Any]) -> None:
     """Show the trials added, removed and changed from release A to release B."""
-    result = diff_releases(a, b)
+    result = diff_releases(a, b, storage_options=storage_options)
     if as_json:
         click.echo(json.dumps(asdict(result), indent=2, sort_keys=True))
     else:
@@ -131,23 +134,17 @@ def diff(a: str, b: str, as_json: bool) -> None:
 @handle_errors
 def publish(release_dir: str, url: str, workers: int | None, storage_options: dict[str, Any]) -> None:
     """Upload RELEASE to URL (a directory or s3://bucket/prefix), verify it there, manifest last."""
-    report = publish_release(release_dir, url, workers=workers, storage_options=storage_options,
-                             progress=show_progress())
+    with ProgressBars() as bars:
+        report = publish_release(release_dir, url, workers=workers, storage_options=storage_options, progress=bars)
     click.echo(f"published release {report.version} to {url}: {report.checked} files verified; "
                f"open it with uwlpd.open_dataset({url.rstrip('/')}/dataset.zarr)")
 
 
-def _site_builder(workers: int) -> SiteBuilder:
+def _site_builder(workers: int, progress: ProgressBars) -> SiteBuilder:
     def build(store: Path, folder: Path) -> None:
-        progress = SiteProgress("site")
-        try:
-            build_site(store, folder, workers=workers, progress=progress)
-        finally:
-            progress.close()
+        build_site(store, folder, workers=workers, progress=progress)
 
     return build
-
-
 
 
 def register(group: click.Group) -> None:

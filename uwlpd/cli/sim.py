@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import click
 
-from uwlpd.cli.common import UserError, handle_errors, progress_bar
+from uwlpd.cli.common import ProgressBars, UserError, handle_errors, storage_option_flags
 
 
 def parse_size(text: str, option: str = "--size") -> tuple[int, int]:
@@ -35,9 +37,10 @@ def parse_size(text: str, option: str = "--size") -> tuple[int, int]:
               help="How a new dataset stores color: lossless (default), jpeg[:QUALITY] (95), jpegxl[:lossless|QUALITY] "
                    "(lossless: 90). Depth, thermal and labels stay lossless; labels never depend on it. Zarr only "
                    "for the lossy ones (docs/format.md).")
+@storage_option_flags("a remote OUTPUT")
 @handle_errors
 def ingest_sim(render_dirs: tuple[str, ...], output: str, fmt: str | None, fps: float, overwrite: bool,
-               resume: bool, wait_s: float, color_codec: str | None) -> None:
+               resume: bool, wait_s: float, color_codec: str | None, storage_options: dict[str, Any]) -> None:
     """Convert simulated RENDER_DIRS (Blender layout) into sim trials of a dataset."""
     from uwlpd.errors import IngestError
     from uwlpd.ingest.sim import SimIngestParams
@@ -51,11 +54,10 @@ def ingest_sim(render_dirs: tuple[str, ...], output: str, fmt: str | None, fps: 
         parse_color_codec(color_codec)  # a malformed spec fails before any folder is read
     params = SimIngestParams(fps=fps, format=fmt, overwrite=overwrite, resume=resume, wait_s=wait_s,
                              color_codec=color_codec)
-    with progress_bar(total=len(render_dirs), desc="ingest-sim", unit="trial") as bar:
+    with ProgressBars(labels={"ingest": "ingest-sim"}) as bars:
         try:
-            report = run(render_dirs, output, params, progress=lambda _o: bar.update())
+            report = run(render_dirs, output, params, progress=bars, storage_options=storage_options)
         except IngestError as exc:
-            bar.close()
             raise UserError(str(exc)) from exc
     click.echo(report.summary())
 
@@ -83,9 +85,8 @@ def flow(dataset: str, query: str | None, split: str | None, size: str, overwrit
     wh = parse_size(size)
     trial_ids = DataSelection(dataset=dataset, query=query, split=split).trial_ids()
     total = len(trial_ids)
-    with progress_bar(total=total, desc="flow", unit="trial") as bar:
-        written = precompute_flow(dataset, trial_ids, size=wh, overwrite=overwrite,
-                                  progress=lambda _t: bar.update(), wait_s=wait_s)
+    with ProgressBars() as bars:
+        written = precompute_flow(dataset, trial_ids, size=wh, overwrite=overwrite, progress=bars, wait_s=wait_s)
     click.echo(f"{dataset}: cache/flow at {wh[0]}x{wh[1]} written for {len(written)} trial(s), "
                f"{total - len(written)} already current")
 

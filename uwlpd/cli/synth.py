@@ -8,7 +8,7 @@ from typing import TypeVar
 
 import click
 
-from uwlpd.cli.common import UserError, handle_errors, progress_bar
+from uwlpd.cli.common import UserError, handle_errors, progress_over
 from uwlpd.synth.scene import Phenomena
 from uwlpd.synth.writers import WRITERS
 
@@ -93,7 +93,7 @@ def robot(
 
     ph = _phenomena(phenomena, no_phenomena)
     params = [random_trial_params(i, seed, targets, frames=frames, scale=scale, phenomena=ph) for i in range(trials)]
-    for p in progress_bar(params, desc="synth robot", unit="trial"):
+    for p in progress_over(params, "synth robot", "trial"):
         path = write_robot_trial(out, p, fmt, overwrite=overwrite, workers=workers)
         click.echo(str(path))
 
@@ -177,7 +177,7 @@ def sim(out: Path, renders: int, frames: int, size: str, seed: int, overwrite: b
         width, height = (int(v) for v in size.lower().split("x"))
     except ValueError:
         raise UserError(f"--size {size!r} is not WIDTHxHEIGHT, e.g. 400x300") from None
-    for i in progress_bar(range(renders), desc="synth sim", unit="render"):
+    for i in progress_over(range(renders), "synth sim", "render"):
         params = SimRenderParams(
             variables=random_sim_variables(i, seed), frames=frames, width=width, height=height, seed=seed + i
         )

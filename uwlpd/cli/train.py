@@ -8,7 +8,7 @@ from typing import Any
 
 import click
 
-from uwlpd.cli.common import UserError, handle_errors, option_flag
+from uwlpd.cli.common import ProgressBars, UserError, handle_errors, option_flag
 from uwlpd.cli.sim import parse_size
 
 _PARAM_OPTIONS = ("model", "inputs", "fusion", "target", "steps", "pretrain_steps", "batch_size", "lr",
@@ -23,10 +23,11 @@ def quiet() -> bool:
     return logging.getLogger("uwlpd").getEffectiveLevel() >= logging.ERROR
 
 
-def log_progress_lines() -> None:
-    """Let the training loop's progress lines (INFO) through to the CLI's log on stderr, unless ``-q``."""
+def log_progress_lines(bar: bool) -> None:
+    """Let the training loop's progress lines (INFO) through to the CLI's log on stderr where no bar
+    is drawn (stderr is not a terminal), and hold them back where one is (never both); ``-q``: neither."""
     if not quiet():
-        logging.getLogger("uwlpd.training.loop").setLevel(logging.INFO)
+        logging.getLogger("uwlpd.training.loop").setLevel(logging.WARNING if bar else logging.INFO)
 
 
 def _given(options: dict[str, Any]) -> dict[str, Any]:
@@ -172,9 +173,11 @@ def train(dataset: str | None, run_dir: str, query: str | None, split: str | Non
     else:
         params = train_params(options)
         data = DataSelection(dataset=dataset, **selection)
-    log_progress_lines()
+    bars = ProgressBars(labels={"train": f"train {params.model}"}, postfix=("phase", "loss"))
+    log_progress_lines(bars.enabled)
     try:
-        result = run(data, run_dir, params, resume=resume, progress=not quiet())
+        with bars:
+            result = run(data, run_dir, params, resume=resume, progress=bars)
     except TrainingInterrupted as stop:
         click.echo(f"{stop}\ncontinue with: uwlpd train -o {shlex.quote(run_dir)} --resume", err=True)
         raise SystemExit(130 if stop.signal_name == "SIGINT" else 143) from None

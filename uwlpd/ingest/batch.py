@@ -20,7 +20,7 @@ import shutil
 import time
 import traceback
 import uuid
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -34,6 +34,7 @@ from uwlpd.meta.calibration import Calibration
 from uwlpd.meta.color_codec import ColorCodec
 from uwlpd.meta.dataset import DatasetInfo
 from uwlpd.meta.radiometry import ThermalRadiometry
+from uwlpd.progress import Progress, ProgressTask
 from uwlpd.recordings.compressed import DEFAULT_MAX_IMAGE_PIXELS
 from uwlpd.store import layout
 from uwlpd.store.backend import backend_class, detect_format
@@ -46,10 +47,6 @@ from uwlpd.store.writer import DatasetWriter, check_store_codec
 logger = logging.getLogger(__name__)
 
 __all__ = ["IngestOptions", "IngestReport", "TrialOutcome", "ingest", "ingest_sources", "write_source"]
-
-Progress = Callable[[TrialOutcome], None]
-"""Called with each source's outcome as it is known."""
-
 
 @dataclass(frozen=True)
 class IngestOptions:
@@ -126,7 +123,8 @@ def ingest(
     progress: Progress | None = None,
 ) -> IngestReport:
     """Convert robot recordings into the dataset at ``dataset_url`` (created if needed), with the
-    calibration at ``calibration_path`` (added to the dataset if it lacks it).
+    calibration at ``calibration_path`` (added to the dataset if it lacks it); ``progress`` as in
+    :func:`ingest_sources`.
 
     Raises:
         IngestError: see :func:`ingest_sources`.
@@ -151,12 +149,24 @@ def ingest_sources(
     A local ``dataset_url`` is made absolute first: workers (Dask workers above all) may run in
     another working directory. ``options.storage_options`` reach every worker.
 
+    ``progress`` gets an ``"ingest"`` task in trials (``total``: the sources): one event per source
+    once it is written, skipped or failed, naming its trial (the source where the trial id is not
+    known), with its :class:`TrialOutcome` as ``info["outcome"]`` and its status (``"written"``,
+    ``"skipped"``, ``"failed"``) as ``info["status"]``. Events come from the calling process.
+
     Raises:
         IngestError: some sources failed (after all ran with ``keep_going``, else after the
             first failure and the tasks already running); the report is in ``.report``.
         StorageAccessError: the dataset's store refused access or could not be reached.
     """
     options = options or IngestOptions()
+    counter = ProgressTask(progress, "ingest", len(sources), "trial")
+    return _ingest(list(sources), dataset_url, options, counter, calibrations)
+
+
+def _ingest(sources: list[Source], dataset_url: str, options: IngestOptions, counter: ProgressTask,
+            calibrations: Sequence[Calibration]) -> IngestReport:
+    """:func:`ingest_sources`, reporting to ``counter``."""
     dataset_url = absolute(dataset_url)
     kind = options.format or detect_format(dataset_url, for_create=True)
     if options.color_codec is not None:
@@ -164,25 +174,23 @@ def ingest_sources(
         check_store_codec(options.color_codec)
     with acquire_lock(dataset_url, wait_s=options.wait_s, storage_options=options.storage_options) as lock:
         if kind == "hdf5":
-            return _ingest_via_zarr(list(sources), dataset_url, options, progress, calibrations)
-        return _ingest_locked(list(sources), dataset_url, kind, options, progress, calibrations, lock.token)
+            return _ingest_via_zarr(sources, dataset_url, options, counter, calibrations)
+        return _ingest_locked(sources, dataset_url, kind, options, counter, calibrations, lock.token)
 
 
 def _ingest_locked(sources: list[Source], dataset_url: str, kind: str, options: IngestOptions,
-                   progress: Progress | None, calibrations: Sequence[Calibration], token: str) -> IngestReport:
+                   counter: ProgressTask, calibrations: Sequence[Calibration], token: str) -> IngestReport:
     created = not _exists_at(dataset_url, kind, options)
     done = _prepare(dataset_url, kind, calibrations, options)
     todo, report = _plan(sources, done, dataset_url, options)
     for outcome in report.outcomes:
-        if progress is not None:
-            progress(outcome)
+        _report(counter, outcome)
     logger.info("ingest into %s: %d to write, %d already there or refused", dataset_url, len(todo),
                 len(report.outcomes))
     for outcome in _run(todo, dataset_url, options, token):
         report.outcomes.append(outcome)
         _log_outcome(outcome)
-        if progress is not None:
-            progress(outcome)
+        _report(counter, outcome)
         if outcome.status == "failed" and not options.keep_going:
             break
     with DatasetWriter.open(dataset_url, lock_token=token, storage_options=options.storage_options) as writer:
@@ -193,6 +201,10 @@ def _ingest_locked(sources: list[Source], dataset_url: str, kind: str, options: 
             _remove_dataset(dataset_url, options.storage_options)  # nothing was ingested: leave nothing behind
         raise _failure(report)
     return report
+
+
+def _report(counter: ProgressTask, outcome: TrialOutcome) -> None:
+    counter.advance(item=outcome.trial_id or outcome.recording, outcome=outcome, status=outcome.status)
 
 
 def _log_outcome(outcome: TrialOutcome) -> None:
@@ -318,7 +330,7 @@ def _run_dask(sources: list[Source], args: tuple[object, ...], address: str) -> 
         client.close()
 
 
-def _ingest_via_zarr(sources: list[Source], url: str, options: IngestOptions, progress: Progress | None,
+def _ingest_via_zarr(sources: list[Source], url: str, options: IngestOptions, counter: ProgressTask,
                      calibrations: Sequence[Calibration]) -> IngestReport:
     """HDF5 takes one writer: convert in parallel into a temporary Zarr store, then copy over."""
     from uwlpd.store.convert import copy_trials
@@ -336,13 +348,12 @@ def _ingest_via_zarr(sources: list[Source], url: str, options: IngestOptions, pr
             info = options.info or _default_info(url)
         todo, planned = _plan(sources, done, url, options)
         for outcome in planned.outcomes:
-            if progress is not None:
-                progress(outcome)
+            _report(counter, outcome)
         stage_options = dataclasses.replace(options, format="zarr", resume=False, overwrite=False, info=info,
                                             wait_s=0.0)
         failure: IngestError | None = None
         try:
-            report = ingest_sources(todo, stage_url, stage_options, progress, calibrations)
+            report = _ingest(todo, stage_url, stage_options, counter, calibrations)
         except IngestError as exc:
             failure, report = exc, exc.report  # type: ignore[attr-defined]
         report.dataset = url

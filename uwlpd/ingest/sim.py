@@ -29,7 +29,7 @@ import csv
 import hashlib
 import os
 import re
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar
@@ -40,12 +40,13 @@ from pydantic import ConfigDict, Field
 
 from uwlpd import __version__
 from uwlpd.errors import ShapeError, SimIngestError, SynthError
-from uwlpd.ingest.batch import IngestOptions, Progress, ingest_sources
+from uwlpd.ingest.batch import IngestOptions, ingest_sources
 from uwlpd.ingest.sources import ConvertedTrial, IngestReport
 from uwlpd.meta.base import ParamsModel
 from uwlpd.meta.color_codec import parse_color_codec
 from uwlpd.meta.dataset import DatasetInfo
 from uwlpd.meta.trial import InputDigest, Provenance, Quality, SimTrialMeta, SimVariables
+from uwlpd.progress import Progress
 
 CHANNEL_MIN = 128
 """A ground-truth channel counts where it is at least this (more than half covered)."""
@@ -287,7 +288,8 @@ def _now() -> str:
 
 def ingest_sim(
     render_dirs: Iterable[str | os.PathLike[str]], output: str | os.PathLike[str],
-    params: SimIngestParams | None = None, progress: Progress | None = None,
+    params: SimIngestParams | None = None, progress: Progress | None = None, *,
+    storage_options: Mapping[str, Any] | None = None,
 ) -> IngestReport:
     """Write one sim trial per render folder into the dataset at ``output`` (created if needed).
 
@@ -299,7 +301,10 @@ def ingest_sim(
         render_dirs: render folders (Blender layout).
         output: dataset path or URL.
         params: :class:`SimIngestParams`.
-        progress: called with each folder's :class:`TrialOutcome` once it is written, skipped or failed.
+        progress: an ``"ingest"`` task, one event per folder once it is written, skipped or failed
+            (its :class:`TrialOutcome` in ``info["outcome"]``; see :func:`~uwlpd.ingest.batch.ingest_sources`).
+        storage_options: of the fsspec file system of a remote ``output`` (credentials,
+            ``endpoint_url``; :mod:`uwlpd.store.remote`); never logged nor written into the dataset.
 
     Raises:
         SimIngestError: a folder is not a render folder, or two folders share a name.
@@ -316,6 +321,7 @@ def ingest_sim(
     name = os.path.splitext(os.path.basename(url.rstrip("/")))[0] or "uwlpd-sim"
     options = IngestOptions(format=p.format, overwrite=p.overwrite, resume=p.resume, wait_s=p.wait_s,
                             color_codec=None if p.color_codec is None else parse_color_codec(p.color_codec),
-                            info=DatasetInfo(name=name, description="simulated renders (uwlpd ingest-sim)"))
+                            info=DatasetInfo(name=name, description="simulated renders (uwlpd ingest-sim)"),
+                            storage_options=dict(storage_options or {}))
     sources = [RenderSource(f, p.fps, p.start_ns) for f in folders]
     return ingest_sources(sources, url, options, progress)

@@ -13,13 +13,14 @@ float16 keeps sin/cos to ~5e-4 and magnitudes to ~0.05 % (relative).
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
 from uwlpd.loaders import inputs as I
 from uwlpd.loaders.selection import select_trials
+from uwlpd.progress import Progress, ProgressTask
 from uwlpd.store.dataset import open_dataset
 from uwlpd.store.writer import DatasetWriter
 
@@ -130,7 +131,7 @@ class FlowSource:
 def precompute_flow(
     dataset: str | os.PathLike[str], trials: Sequence[str] | None = None, *, query: str | None = None,
     size: tuple[int, int] = I.FULL_SIZE, overwrite: bool = False,
-    progress: Callable[[str], None] | None = None, wait_s: float = 0.0,
+    progress: Progress | None = None, wait_s: float = 0.0,
 ) -> list[str]:
     """Write ``cache/flow`` into every selected trial that lacks a current one.
 
@@ -143,7 +144,8 @@ def precompute_flow(
             release split to trial ids first).
         size: (width, height) the loaders will work at.
         overwrite: recompute a flow that is already current.
-        progress: called with each trial id when it is done (written or already current).
+        progress: gets a ``"flow"`` task in trials (``total``: the trials selected), each event
+            naming the trial just done, ``info["written"]`` false where its flow was already current.
         wait_s: how long to wait for another writer of the dataset (its lock is held throughout), s.
 
     Returns:
@@ -151,11 +153,13 @@ def precompute_flow(
     """
     written: list[str] = []
     with DatasetWriter.open(dataset, wait_s=wait_s) as writer, open_dataset(dataset) as ds:
-        for trial_id in select_trials(ds, trials, query):
+        selected = select_trials(ds, trials, query)
+        counter = ProgressTask(progress, "flow", len(selected), "trial")
+        for trial_id in selected:
             trial = ds.trial(trial_id)
-            if overwrite or cached_flow(trial, size) is None:
+            stale = overwrite or cached_flow(trial, size) is None
+            if stale:
                 writer.add_derived(trial_id, FLOW_CACHE, FlowSource(trial.color, size), attrs=flow_cache_attrs(size))
                 written.append(trial_id)
-            if progress is not None:
-                progress(trial_id)
+            counter.advance(item=trial_id, written=stale)
     return written

@@ -31,6 +31,7 @@ from typing import Any, Literal
 from uwlpd import __version__
 from uwlpd.errors import LayoutError, ReleaseError, ReleaseExistsError
 from uwlpd.meta.version import FORMAT_VERSION
+from uwlpd.progress import Progress
 from uwlpd.release.card import render_card
 from uwlpd.release.croissant import croissant_bytes, render_croissant
 from uwlpd.release.diff import check_version_bump, diff_stores
@@ -74,7 +75,7 @@ The release room draws no pictures, so the caller (``uwlpd release build --site`
 def build_release(
     dataset: str | os.PathLike[str], output: str | os.PathLike[str], version: str, *,
     parent: str | os.PathLike[str] | None = None, splits: Mapping[str, str] | None = None,
-    workers: int | None = None, progress: bool = True, site: SiteBuilder | None = None,
+    workers: int | None = None, progress: Progress | None = None, site: SiteBuilder | None = None,
     storage_options: Mapping[str, Any] | None = None,
 ) -> ReleaseManifest:
     """Build release ``version`` of ``dataset`` in the new directory ``output``.
@@ -86,7 +87,9 @@ def build_release(
         parent: the previous release (directory or URL); the semver rules are checked against it.
         splits: name -> query; default: the parent's splits.
         workers: threads for digests and hashing (default: one per core).
-        progress: show progress bars.
+        progress: gets the build's tasks in turn: ``"digests"`` (records), ``"sha256"`` (bytes of
+            every file the manifest lists: ``total`` is their sum) and the ``"verify"`` of the
+            finished release (the same bytes again). A site builder reports its own progress.
         site: builds the dataset browser into ``site/`` from the release's store (after its
             version is set), before the card, which links to it; its files are in the manifest.
         storage_options: of the fsspec file system of a remote ``parent`` (credentials,
@@ -141,7 +144,7 @@ class _Job:
     parent: _Parent | None
     splits: dict[str, str]
     workers: int
-    progress: bool
+    progress: Progress | None
     site: SiteBuilder | None = None
     storage_options: dict[str, Any] = field(default_factory=dict, repr=False)
 
@@ -201,7 +204,7 @@ def _build_in(tmp: Path, job: _Job) -> ReleaseManifest:
     _write_documents(tmp, summary)
     tree = FileTree.at(tmp)
     sizes = tree.sizes()
-    files = hash_files(tree, sizes, sizes=sizes, workers=job.workers, progress=job.progress, desc="sha256")
+    files = hash_files(tree, sizes, sizes=sizes, workers=job.workers, progress=job.progress, task="sha256")
     manifest = manifest.model_copy(update={"files": files})
     write_atomic(tmp / MANIFEST_NAME, manifest_bytes(manifest))
     verify_release(tmp, workers=job.workers, progress=job.progress, digests=False).raise_for_problems()
@@ -213,7 +216,7 @@ def _write_documents(tmp: Path, summary: ReleaseSummary) -> None:
     (tmp / TRIALS_TABLE_NAME).write_bytes(trials_csv(summary.rows))
     (tmp / CARD_NAME).write_text(render_card(summary))
     names = [TRIALS_TABLE_NAME, TRIALS_PARQUET_NAME, FRAMES_TABLE_NAME, SPLITS_TABLE_NAME, CARD_NAME]
-    described = hash_files(FileTree.at(tmp), names, progress=False)
+    described = hash_files(FileTree.at(tmp), names)
     (tmp / CROISSANT_NAME).write_bytes(croissant_bytes(render_croissant(summary, described)))
 
 

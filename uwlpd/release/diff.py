@@ -162,10 +162,17 @@ def diff_manifests(
 
 
 @storage_errors
-def diff_releases(a: str | os.PathLike[str], b: str | os.PathLike[str]) -> ReleaseDiff:
-    """Trial-level differences from release ``a`` to release ``b`` (directories or URLs)."""
-    ma, mb = read_manifest(a), read_manifest(b)
-    with open_dataset(store_url(a, ma)) as da, open_dataset(store_url(b, mb)) as db:
+def diff_releases(a: str | os.PathLike[str], b: str | os.PathLike[str], *,
+                  storage_options: Mapping[str, Any] | None = None) -> ReleaseDiff:
+    """Trial-level differences from release ``a`` to release ``b`` (directories or URLs).
+
+    ``storage_options``: of the fsspec file system of a remote release (credentials,
+    ``endpoint_url``), used for both; never logged.
+    """
+    so = dict(storage_options or {})
+    ma, mb = read_manifest(a, so), read_manifest(b, so)
+    with open_dataset(store_url(a, ma), storage_options=so) as da, \
+            open_dataset(store_url(b, mb), storage_options=so) as db:
         return diff_stores(ma, mb, da.backend, db.backend)
 
 

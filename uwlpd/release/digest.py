@@ -15,8 +15,8 @@ from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
-from tqdm import tqdm
 
+from uwlpd.progress import Progress, ProgressTask
 from uwlpd.release.manifest import RecordDigest, canonical_json
 from uwlpd.store import layout
 from uwlpd.store.backend import ArrayHandle, Backend
@@ -64,9 +64,12 @@ def group_digest(backend: Backend, path: str) -> RecordDigest:
 
 def dataset_digests(
     backend: Backend, trial_ids: list[str], calibration_ids: list[str], *,
-    workers: int = 2, progress: bool = True,
+    workers: int = 2, progress: Progress | None = None,
 ) -> tuple[dict[str, RecordDigest], dict[str, RecordDigest]]:
     """Digests of every listed trial and calibration of an opened store, in parallel.
+
+    ``progress`` gets a ``"digests"`` task in records (trials, then calibrations), each event
+    naming the record (``"trial ID"``, ``"calibration ID"``), from the calling thread.
 
     Returns:
         ``(trials, calibrations)``: id -> :class:`RecordDigest`, sorted by id.
@@ -76,11 +79,11 @@ def dataset_digests(
     ] + [("calibration", c, _job(backend, layout.calibration_path(c))) for c in calibration_ids]
     trials: dict[str, RecordDigest] = {}
     calibrations: dict[str, RecordDigest] = {}
-    with tqdm(total=len(jobs), desc="digests", unit="record", disable=None if progress else True) as bar, \
-            ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
+    counter = ProgressTask(progress, "digests", len(jobs), "record")
+    with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
         for (kind, rid, _fn), result in zip(jobs, pool.map(lambda j: j[2](), jobs), strict=True):
             (trials if kind == "trial" else calibrations)[rid] = result
-            bar.update()
+            counter.advance(item=f"{kind} {rid}")
     return dict(sorted(trials.items())), dict(sorted(calibrations.items()))
 
 

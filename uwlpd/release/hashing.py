@@ -1,4 +1,4 @@
-"""sha256 of many files in parallel, streamed in blocks, with a progress bar.
+"""sha256 of many files in parallel, streamed in blocks, with progress in bytes.
 
 Files are read in blocks of :data:`BLOCK_BYTES` into one reused buffer, so memory does not
 grow with file size. ``hashlib`` releases the GIL while it hashes a block, so a thread pool
@@ -17,9 +17,8 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any, BinaryIO, ParamSpec, TypeVar
 
-from tqdm import tqdm
-
 from uwlpd.errors import ReleaseStorageError, UwlpdError
+from uwlpd.progress import Progress, ProgressTask
 from uwlpd.release.manifest import FileEntry
 from uwlpd.release.paths import check_relpath, refuse_unsafe, relpath_problem, walk_local
 
@@ -191,7 +190,7 @@ class FileTree:
 
 def hash_files(
     tree: FileTree, relpaths: Iterable[str], *, sizes: dict[str, int] | None = None,
-    workers: int | None = None, progress: bool = True, desc: str = "sha256",
+    workers: int | None = None, progress: Progress | None = None, task: str = "sha256",
     on_error: Callable[[str, OSError], None] | None = None,
 ) -> dict[str, FileEntry]:
     """sha256 and size of many files of ``tree`` at once.
@@ -199,21 +198,23 @@ def hash_files(
     Args:
         tree: where the files are.
         relpaths: the files, relative to the tree's root with ``/``.
-        sizes: expected sizes, for the progress bar only.
+        sizes: expected sizes, for the progress total only (without them the total is known at
+            the end).
         workers: threads (default :func:`default_workers`).
-        progress: show a tqdm bar (in bytes; hidden when not on a terminal).
-        desc: the bar's label.
+        progress: called with a ``task`` event in bytes (``unit`` ``"B"``) after each file, the
+            file's relative path as ``item``; always from the calling thread, in path order.
+        task: the events' task name (``"sha256"``, ``"verify"``).
         on_error: called with a file that cannot be read and the error; the file is left out
-            of the result. Without it, the first error is raised.
+            of the result (and of the bytes done). Without it, the first error is raised.
 
     Returns:
         relative path -> :class:`FileEntry`, sorted by path.
     """
     paths = sorted(relpaths)
-    total = sum(sizes.get(p, 0) for p in paths) if sizes else None
+    total = sum(sizes.get(p, 0) for p in paths) if sizes is not None else None
     out: dict[str, FileEntry] = {}
-    with tqdm(total=total, desc=desc, unit="B", unit_scale=True, disable=None if progress else True) as bar, \
-            ThreadPoolExecutor(max_workers=workers or default_workers(tree.remote)) as pool:
+    counter = ProgressTask(progress, task, total, "B")
+    with ThreadPoolExecutor(max_workers=workers or default_workers(tree.remote)) as pool:
         for path, result in zip(paths, pool.map(lambda p: _hash_or_error(tree, p), paths), strict=True):
             if isinstance(result, OSError):
                 if on_error is None:
@@ -221,7 +222,8 @@ def hash_files(
                 on_error(path, result)
                 continue
             out[path] = result
-            bar.update(result.size)
+            counter.advance(result.size, path)
+    counter.finish()
     return out
 
 

@@ -18,14 +18,12 @@ from __future__ import annotations
 
 import contextlib
 import os
-from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 from pathlib import Path
 from typing import Any
 
-from tqdm import tqdm
-
 from uwlpd.errors import PublishError, ReleaseExistsError, ReleaseVerifyError
+from uwlpd.progress import Progress, ProgressTask
 from uwlpd.release.hashing import FileTree, default_workers, storage_errors
 from uwlpd.release.manifest import MANIFEST_NAME, SIGNATURE_NAME, ReleaseManifest, parse_manifest
 from uwlpd.release.paths import check_regular_file
@@ -36,8 +34,8 @@ from uwlpd.release.verify import VerifyReport, check_files
 
 @storage_errors
 def publish_release(
-    release: str | os.PathLike[str], url: str, *, workers: int | None = None, progress: bool = True,
-    storage_options: dict[str, Any] | None = None, on_uploaded: Callable[[str], None] | None = None,
+    release: str | os.PathLike[str], url: str, *, workers: int | None = None, progress: Progress | None = None,
+    storage_options: dict[str, Any] | None = None,
 ) -> VerifyReport:
     """Upload a local release to ``url`` (a directory or fsspec URL such as ``s3://bucket/prefix``).
 
@@ -45,9 +43,11 @@ def publish_release(
         release: the local release directory (it must have its manifest).
         url: where to put it; the dataset store ends up at ``<url>/dataset.zarr``.
         workers: parallel uploads and remote hashes (default: 4 per core).
-        progress: show progress bars.
+        progress: gets an ``"upload"`` task in bytes (each event names the file just uploaded;
+            from the calling thread), then the ``"verify"`` task of re-reading the target
+            (:func:`~uwlpd.release.verify.check_files`). An exception it raises stops the upload
+            as a failed upload does (:class:`PublishError`, no manifest written).
         storage_options: passed to fsspec for the target (credentials, ``endpoint_url``, ...).
-        on_uploaded: called with each file's relative path once it is uploaded.
 
     Returns:
         The remote verification report (ok).
@@ -70,7 +70,7 @@ def publish_release(
         if not target.remote:
             remove_stale_staging(Path(target.path(MANIFEST_NAME)))
         _check_target(target, manifest)
-        _upload(source, target, fs, manifest, workers or default_workers(remote=True), progress, on_uploaded)
+        _upload(source, target, fs, manifest, workers or default_workers(remote=True), progress)
         fs.invalidate_cache()
         report = check_files(target, manifest.files, VerifyReport(release=target.root, version=manifest.version),
                              workers=workers or default_workers(remote=True), progress=progress)
@@ -137,13 +137,12 @@ def _check_target(target: FileTree, manifest: ReleaseManifest) -> None:
 
 
 def _upload(
-    source: FileTree, target: FileTree, fs: Any, manifest: ReleaseManifest, workers: int, progress: bool,
-    on_uploaded: Callable[[str], None] | None,
+    source: FileTree, target: FileTree, fs: Any, manifest: ReleaseManifest, workers: int,
+    progress: Progress | None,
 ) -> None:
     total = sum(entry.size for entry in manifest.files.values())
-    bar_off = None if progress else True
-    with tqdm(total=total, desc="upload", unit="B", unit_scale=True, disable=bar_off) as bar, \
-            ThreadPoolExecutor(max_workers=workers) as pool:
+    counter = ProgressTask(progress, "upload", total, "B")
+    with ThreadPoolExecutor(max_workers=workers) as pool:
         pending: dict[Future[None], str] = {
             pool.submit(_put_file, fs, source, target, p): p for p in sorted(manifest.files)
         }
@@ -153,8 +152,7 @@ def _upload(
                 path = pending.pop(future)
                 try:
                     future.result()
-                    if on_uploaded is not None:
-                        on_uploaded(path)
+                    counter.advance(manifest.files[path].size, path)
                 except BaseException as exc:
                     for other in pending:
                         other.cancel()
@@ -164,7 +162,6 @@ def _upload(
                             "written, so the release stays invisible; publish again to complete it"
                         ) from exc
                     raise
-                bar.update(manifest.files[path].size)
 
 
 def _put_file(fs: Any, source: FileTree, target: FileTree, relpath: str) -> None:

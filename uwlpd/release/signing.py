@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from uwlpd.errors import ReleaseExistsError, SignatureError, require
+from uwlpd.progress import Progress
 from uwlpd.release.manifest import MANIFEST_NAME, SIGNATURE_NAME, manifest_digest, parse_manifest
 from uwlpd.release.staging import write_atomic
 
@@ -142,8 +143,10 @@ def signature_bytes(manifest: bytes, key: Ed25519PrivateKey) -> bytes:
 
 
 def sign_release(release: str | os.PathLike[str], key: str | os.PathLike[str], *, workers: int | None = None,
-                 progress: bool = True) -> tuple[Path, str]:
+                 progress: Progress | None = None) -> tuple[Path, str]:
     """Sign a local release: verify it in full, then write ``manifest.json.sig`` beside its manifest.
+
+    ``progress`` gets the verification's events (:func:`~uwlpd.release.verify.verify_release`).
 
     Returns:
         ``(signature_path, key_id)``.

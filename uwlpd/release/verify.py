@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from uwlpd.errors import IncompleteReleaseError, ReleaseVerifyError, UwlpdError
+from uwlpd.progress import Progress
 from uwlpd.release.digest import dataset_digests
 from uwlpd.release.hashing import FileTree, default_workers, hash_files, storage_errors
 from uwlpd.release.manifest import (
@@ -94,11 +95,12 @@ class VerifyReport:
 def check_files(
     tree: FileTree, expected: dict[str, FileEntry], report: VerifyReport, *,
     ignore: frozenset[str] = frozenset({MANIFEST_NAME, SIGNATURE_NAME}), workers: int | None = None,
-    progress: bool = True,
+    progress: Progress | None = None,
 ) -> VerifyReport:
     """Compare the files under ``tree`` with ``expected``; fill ``report`` and return it.
 
-    Sizes are compared from the listing; only files of the right size are hashed.
+    Sizes are compared from the listing; only files of the right size are hashed (``progress``:
+    a ``"verify"`` task in bytes, see :func:`~uwlpd.release.hashing.hash_files`).
     """
     sizes, unsafe = tree.listing()
     present = {p: s for p, s in sizes.items() if p not in ignore}
@@ -115,7 +117,7 @@ def check_files(
     def unreadable(path: str, exc: OSError) -> None:
         report.changed[path] = f"cannot be read: {exc}"
 
-    hashes = hash_files(tree, to_hash, sizes=present, workers=workers, progress=progress, desc="verify",
+    hashes = hash_files(tree, to_hash, sizes=present, workers=workers, progress=progress, task="verify",
                         on_error=unreadable)
     for path, entry in hashes.items():
         if entry.sha256 != expected[path].sha256:
@@ -128,7 +130,7 @@ def check_files(
 
 @storage_errors
 def verify_release(
-    release: str | os.PathLike[str] | FileTree, *, workers: int | None = None, progress: bool = True,
+    release: str | os.PathLike[str] | FileTree, *, workers: int | None = None, progress: Progress | None = None,
     storage_options: dict[str, Any] | None = None, digests: bool = True,
     public_key: str | os.PathLike[str] | None = None,
 ) -> VerifyReport:
@@ -139,6 +141,9 @@ def verify_release(
     checked. Then every file's size and sha256 is checked, symbolic links and special files are
     reported, and (``digests``) every trial's and calibration's content digest is recomputed from
     the store and compared with the manifest.
+
+    ``progress`` gets a ``"verify"`` task in bytes (the files hashed: when the release is intact,
+    ``total`` is the sum of the manifest's file sizes) and then a ``"digests"`` task in records.
 
     Returns:
         The report; ``report.ok`` tells whether the release is intact, ``report.incomplete``
@@ -185,10 +190,11 @@ def _signature(tree: FileTree) -> bytes | None:
 
 
 def check_digests(
-    tree: FileTree, manifest: ReleaseManifest, report: VerifyReport, *, workers: int, progress: bool,
-    storage_options: dict[str, Any] | None = None,
+    tree: FileTree, manifest: ReleaseManifest, report: VerifyReport, *, workers: int,
+    progress: Progress | None = None, storage_options: dict[str, Any] | None = None,
 ) -> VerifyReport:
-    """Recompute every trial's and calibration's digest from the release's store; fill ``report``."""
+    """Recompute every trial's and calibration's digest from the release's store; fill ``report``
+    (``progress``: a ``"digests"`` task, see :func:`~uwlpd.release.digest.dataset_digests`)."""
     if tree.remote and manifest.store_format == "hdf5":
         report.digests_skipped = "an HDF5 store is read locally: download the release and verify it there"
         return report

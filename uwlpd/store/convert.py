@@ -13,7 +13,6 @@ import logging
 import os
 import shutil
 import uuid
-from collections.abc import Callable
 
 from uwlpd.errors import (
     DatasetExistsError,
@@ -24,6 +23,7 @@ from uwlpd.errors import (
 )
 from uwlpd.meta.color_codec import LOSSLESS, ColorCodec, parse_color_codec
 from uwlpd.meta.version import FORMAT_VERSION
+from uwlpd.progress import Progress, ProgressTask
 from uwlpd.store import layout
 from uwlpd.store.backend import backend_class, detect_format, is_remote, local_path
 from uwlpd.store.dataset import Dataset, open_dataset
@@ -40,14 +40,19 @@ renames the new one into place (removed right after; left whole if the convert i
 
 
 def copy_trials(
-    source: Dataset, writer: DatasetWriter, *, overwrite: bool = False,
-    progress: Callable[[str], None] | None = None,
+    source: Dataset, writer: DatasetWriter, *, overwrite: bool = False, progress: Progress | None = None,
 ) -> int:
     """Copy every calibration the writer lacks and every complete trial, unchanged.
+
+    ``progress`` gets a ``"copy"`` task in trials, each event naming the trial just written.
 
     Returns:
         The number of trials copied.
     """
+    return _copy_trials(source, writer, overwrite, ProgressTask(progress, "copy", len(source.trial_ids), "trial"))
+
+
+def _copy_trials(source: Dataset, writer: DatasetWriter, overwrite: bool, counter: ProgressTask) -> int:
     have = set(writer.backend.children(layout.CALIBRATIONS))
     for cid in source.calibration_ids:
         if cid not in have:
@@ -59,14 +64,13 @@ def copy_trials(
             trial.meta, {n: a.handle for n, a in trial.arrays.items()},
             array_attrs={n: a.attrs for n, a in trial.arrays.items()}, overwrite=overwrite,
         )
-        if progress is not None:
-            progress(tid)
+        counter.advance(item=tid)
     return len(source.trial_ids)
 
 
 def convert_dataset(
     source: str | os.PathLike[str], destination: str | os.PathLike[str], *,
-    format: str | None = None, progress: Callable[[str], None] | None = None, wait_s: float = 0.0,
+    format: str | None = None, progress: Progress | None = None, wait_s: float = 0.0,
     overwrite: bool = False, color_codec: ColorCodec | str | None = None,
     storage_options: StorageOptions | None = None,
 ) -> int:
@@ -89,7 +93,8 @@ def convert_dataset(
         source: dataset to read.
         destination: the new dataset; must not exist unless ``overwrite``. Its format comes from
             ``format`` or the suffix (``.h5``/``.hdf5`` -> HDF5, anything else Zarr).
-        progress: called with each trial id after it is written.
+        progress: gets a ``"convert"`` task in trials (``total``: the source's complete trials),
+            each event naming the trial just written.
         wait_s: how long to wait for another writer of ``destination``, s.
         overwrite: replace a dataset at ``destination`` (local only), as above.
         color_codec: how ``destination`` stores color (``"jpeg:95"``). Default: as the source does,
@@ -123,14 +128,15 @@ def convert_dataset(
         logger.info("convert %s -> %s (%s, %d trials%s%s)", source, destination, kind, len(src.trial_ids),
                     "" if codec.kind == "lossless" else f", color as {codec}",
                     ", replacing the existing dataset" if replace else "")
+        counter = ProgressTask(progress, "convert", len(src.trial_ids), "trial")
         if kind == "zarr" and not is_remote(destination):
-            return _convert_staged(src, local_path(destination), progress, replace, codec)
+            return _convert_staged(src, local_path(destination), counter, replace, codec)
         writer = DatasetWriter.create(destination, src.info, format=kind, overwrite=replace, color_codec=codec,
                                       storage_options=so)
         try:
             with writer:
                 writer.backend.set_root_attrs(_root_attrs(src, codec))
-                return copy_trials(src, writer, progress=progress)
+                return _copy_trials(src, writer, False, counter)
         except BaseException:
             if kind == "zarr":
                 fs, path = url_to_fs(destination, so)
@@ -167,13 +173,13 @@ def _check_replaceable(source: str, destination: str, overwrite: bool) -> None:
         pass  # a damaged or newer dataset: still a dataset, and replacing it is what was asked
 
 
-def _convert_staged(src: Dataset, destination: str, progress: Callable[[str], None] | None, replace: bool,
+def _convert_staged(src: Dataset, destination: str, counter: ProgressTask, replace: bool,
                     codec: ColorCodec) -> int:
     stage = layout.sibling(destination, layout.PARTIAL_PREFIX, uuid.uuid4().hex[:12])
     try:
         with DatasetWriter.create(stage, src.info, format="zarr", color_codec=codec) as writer:
             writer.backend.set_root_attrs(_root_attrs(src, codec))
-            count = copy_trials(src, writer, progress=progress)
+            count = _copy_trials(src, writer, False, counter)
         if replace:
             _swap_into_place(stage, destination)
         else:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 from collections import Counter
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Iterator, Mapping
 from functools import cached_property
 from types import TracebackType
 from typing import Any
@@ -26,6 +26,7 @@ from uwlpd.meta.dataset import DatasetInfo
 from uwlpd.meta.radiometry import ThermalRadiometry
 from uwlpd.meta.trial import RobotTrialMeta, SimTrialMeta, parse_trial_meta
 from uwlpd.meta.version import is_newer_minor
+from uwlpd.progress import Progress
 from uwlpd.store import layout
 from uwlpd.store.backend import ArrayHandle, Backend
 from uwlpd.store.catalog import Catalog, catalog_rows, flatten_meta
@@ -410,8 +411,8 @@ class Dataset:
         indexes; a trial written before format 1.4 gets its index computed from its labels."""
         return self.frame_table()
 
-    def frame_table(self, progress: Callable[[str], None] | None = None) -> FrameTable:
-        """Build the frame table (``progress`` is called with each trial id as it is read);
+    def frame_table(self, progress: Progress | None = None) -> FrameTable:
+        """Build the frame table (``progress`` gets a ``"frame index"`` task, one event per trial read);
         :attr:`frames` keeps it."""
         def index_of(trial_id: str) -> tuple[np.ndarray, bool]:
             trial = self.trial(trial_id)

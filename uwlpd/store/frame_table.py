@@ -18,6 +18,7 @@ from typing import Any, Final
 import numpy as np
 
 from uwlpd.errors import LayoutError, require
+from uwlpd.progress import Progress, ProgressTask
 from uwlpd.store import layout
 from uwlpd.store.catalog import Catalog
 from uwlpd.store.frame_query import FrameColumn, FrameEvaluator, Mask
@@ -208,22 +209,23 @@ class FrameSelection:
 
 
 def build_frame_table(catalog: Catalog, index_of: Callable[[str], tuple[np.ndarray, bool]],
-                      progress: Callable[[str], None] | None = None) -> FrameTable:
+                      progress: Progress | None = None) -> FrameTable:
     """The frame table of the catalog's trials.
 
     Args:
         catalog: the trials, in order.
         index_of: trial id -> its (T, 8) frame index and whether it was stored.
-        progress: called with each trial id once its index is read.
+        progress: gets a ``"frame index"`` task in trials, each event naming the trial whose
+            index was just read.
     """
     blocks, computed = [], []
+    counter = ProgressTask(progress, "frame index", len(catalog.ids), "trial")
     for trial_id in catalog.ids:
         values, stored = index_of(trial_id)
         blocks.append(values)
         if not stored:
             computed.append(trial_id)
-        if progress is not None:
-            progress(trial_id)
+        counter.advance(item=trial_id)
     width = len(layout.FRAME_INDEX_COLUMNS)
     index = np.concatenate(blocks) if blocks else np.zeros((0, width), dtype=np.int64)
     columns = {name: index[:, i] for i, name in enumerate(layout.FRAME_INDEX_COLUMNS)}

@@ -1,4 +1,4 @@
-"""The training loop: phases, checkpoints, resume, metrics log and a progress bar.
+"""The training loop: phases, checkpoints, resume, metrics log and progress.
 
 ``train(data, run_dir, params)`` trains ``params.model`` on the selected trials: first
 ``pretrain_steps`` steps on crops around liquid, then ``steps`` steps on full frames, with Adam.
@@ -10,9 +10,11 @@ stopped and resumed ends with the same weights as one that was never stopped. Li
 
 SIGINT (Ctrl-C) or SIGTERM stops a run after the step in progress: it writes a checkpoint of
 that step and raises :class:`~uwlpd.errors.TrainingInterrupted`, so ``resume=True`` continues
-from where it stopped. Progress goes to a tqdm bar on a terminal; otherwise lines of step,
-phase, loss, steps/s and ETA are logged (``uwlpd.training.loop`` logger, INFO) at the metrics
-lines, at most one per :data:`LOG_INTERVAL_S`, plus the first and the last.
+from where it stopped. Progress goes to the ``progress`` callback after every step (a ``"train"``
+task, :mod:`uwlpd.progress`), and lines of step, phase, loss, steps/s and ETA are logged
+(``uwlpd.training.loop`` logger, INFO: shown only where the application shows INFO, as
+``uwlpd train`` does when stderr is not a terminal) at the metrics lines, at most one per
+:data:`LOG_INTERVAL_S`, plus the first and the last.
 """
 
 from __future__ import annotations
@@ -20,7 +22,6 @@ from __future__ import annotations
 import logging
 import os
 import signal
-import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -30,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from uwlpd.errors import RunDirError, TrainingError, TrainingInterrupted, require
+from uwlpd.progress import Progress, ProgressTask
 from uwlpd.training.config import DataSelection, Phase, TrainParams
 from uwlpd.training.rundir import (
     RunDir,
@@ -45,7 +47,6 @@ require("torch", "models")
 
 import torch  # noqa: E402
 from torch import nn  # noqa: E402
-from tqdm import tqdm  # noqa: E402
 
 from uwlpd.models.registry import ModelSpec, build_model  # noqa: E402
 from uwlpd.training.batches import phase_dataset, phase_loader, train_step  # noqa: E402
@@ -54,7 +55,7 @@ from uwlpd.training.device import resolve_device, to_device  # noqa: E402
 CHECKPOINT_FORMAT = "uwlpd-checkpoint-1"
 
 LOG_INTERVAL_S = 30.0
-"""Least seconds between two logged progress lines when stderr is not a terminal."""
+"""Least seconds between two logged progress lines."""
 
 log = logging.getLogger(__name__)
 
@@ -184,9 +185,10 @@ class _Session:
     tracker: _Tracker
     device: torch.device
     lines: _ProgressLines
+    counter: ProgressTask
     stop: _StopSignal = field(default_factory=lambda: _StopSignal())
 
-    def run_phases(self, start: int, bar: Any) -> int:
+    def run_phases(self, start: int) -> int:
         """Train from step ``start`` to the end; returns the steps done.
 
         Raises:
@@ -205,8 +207,7 @@ class _Session:
                     loss, liquid = train_step(self.model, self.optimizer, p, to_device(batch, self.device))
                     done += 1
                     self.tracker.add(loss, liquid, int(batch["label"].shape[0]))
-                    bar.update()
-                    bar.set_postfix(phase=phase, loss=f"{loss:.4f}")
+                    self.counter.advance(phase=phase, loss=loss, steps_per_s=self.lines.rate(done))
                     self._record(done, phase, done == end)
                     if self.stop.name:
                         break
@@ -269,20 +270,24 @@ class _StopSignal:
 
 
 class _ProgressLines:
-    """Progress as log lines, for runs whose stderr is not a terminal (logs, CI, batch jobs)."""
+    """Progress as log lines (for logs, CI, batch jobs) and the pace of this call."""
 
-    def __init__(self, total: int, start: int, enabled: bool) -> None:
-        self.total, self.start, self.enabled = total, start, enabled
+    def __init__(self, total: int, start: int) -> None:
+        self.total, self.start = total, start
         self.begin = time.perf_counter()
         self.last: float | None = None
 
+    def rate(self, step: int) -> float:
+        """Steps per second since this call began."""
+        return (step - self.start) / max(time.perf_counter() - self.begin, 1e-9)
+
     def maybe_log(self, row: dict[str, Any], *, last: bool) -> None:
         now = time.perf_counter()
-        if not self.enabled or (self.last is not None and now - self.last < LOG_INTERVAL_S and not last):
+        if self.last is not None and now - self.last < LOG_INTERVAL_S and not last:
             return
         self.last = now
         step = int(row["step"])
-        rate = (step - self.start) / max(now - self.begin, 1e-9)
+        rate = self.rate(step)
         eta = (self.total - step) / rate if rate > 0 else float("inf")
         log.info("step %d/%d (%s) loss %.4f, %.2f steps/s, ETA %s", step, self.total, row["phase"],
                  row["loss"], rate, _duration(eta))
@@ -299,7 +304,7 @@ def _duration(seconds: float) -> str:
 
 
 def train(data: DataSelection, run_dir: str | os.PathLike[str], params: TrainParams | None = None, *,
-          resume: bool = False, progress: bool = True) -> TrainResult:
+          resume: bool = False, progress: Progress | None = None) -> TrainResult:
     """Train a reference network on a dataset selection into a run directory.
 
     Args:
@@ -307,7 +312,9 @@ def train(data: DataSelection, run_dir: str | os.PathLike[str], params: TrainPar
         run_dir: the run directory (created; see :mod:`uwlpd.training.rundir`).
         params: :class:`TrainParams` (default: the paper's recipe).
         resume: continue the run in ``run_dir`` from its newest checkpoint.
-        progress: show a tqdm progress bar on a terminal, or log progress lines elsewhere.
+        progress: gets a ``"train"`` task in steps: a first event at the step it starts from (0,
+            or the resumed step; ``total`` is every phase's steps), then one after every step with
+            ``info`` ``phase``, ``loss`` (that step's) and ``steps_per_s`` (since this call began).
 
     Raises:
         RunDirError: ``run_dir`` holds a run and ``resume`` is false, or the stored run differs.
@@ -333,9 +340,9 @@ def train(data: DataSelection, run_dir: str | os.PathLike[str], params: TrainPar
         _restore(run, start, model, optimizer)
     elif p.init_from:
         init_weights(model, p.init_from)
-    lines = _ProgressLines(p.total_steps, start, enabled=progress and not sys.stderr.isatty())
-    session = _Session(run, p, data.dataset, trial_ids, model, optimizer, _Tracker(p.lr), device, lines)
-    with session.stop.catching(), tqdm(total=p.total_steps, initial=start, desc=f"train {p.model}",
-                                       unit="step", disable=None if progress else True) as bar:
-        step = session.run_phases(start, bar)
+    lines = _ProgressLines(p.total_steps, start)
+    counter = ProgressTask(progress, "train", p.total_steps, "step", done=start)
+    session = _Session(run, p, data.dataset, trial_ids, model, optimizer, _Tracker(p.lr), device, lines, counter)
+    with session.stop.catching():
+        step = session.run_phases(start)
     return TrainResult(run.path, start, step, session.tracker.last_loss, time.perf_counter() - started)

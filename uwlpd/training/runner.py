@@ -19,7 +19,6 @@ import json
 import math
 import os
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
@@ -30,6 +29,7 @@ from uwlpd.errors import EvaluationError
 from uwlpd.evaluation import DEFAULT_SLACKS_PX, PRCounts, PRCurve, default_thresholds, pr_auc
 from uwlpd.evaluation.table import write_pr_csv
 from uwlpd.meta.base import ParamsModel
+from uwlpd.progress import Progress, ProgressTask
 from uwlpd.store.dataset import open_dataset
 from uwlpd.training.config import DataSelection
 from uwlpd.training.predict import Predictor, load_predictor
@@ -101,14 +101,15 @@ def _add_counts(total: PRCounts, part: PRCounts) -> None:
 
 
 def run_predictor(predictor: Predictor, data: DataSelection, params: EvalParams | None = None,
-                  progress: Callable[[str], None] | None = None) -> EvalResult:
+                  progress: Progress | None = None) -> EvalResult:
     """Score every frame of the selected trials and count PR at every slack.
 
     Args:
         predictor: a :class:`~uwlpd.training.predict.Predictor`.
         data: dataset and selection.
         params: :class:`EvalParams` (``size`` and ``step`` are the predictor's business here).
-        progress: called with each trial id when it is counted.
+        progress: gets an ``"evaluate"`` task in trials (``total``: the trials selected), each
+            event naming the trial just counted, with its ``frames`` in ``info``.
 
     Raises:
         EvaluationError: no trials selected.
@@ -123,21 +124,23 @@ def run_predictor(predictor: Predictor, data: DataSelection, params: EvalParams 
         ids = data.select(ds)
         if not ids:
             raise EvaluationError(f"no trials selected from {data.dataset} (query {data.query!r})")
+        counter = ProgressTask(progress, "evaluate", len(ids), "trial")
         for trial_id in ids:
             trial_counts = PRCounts(thresholds, p.slacks_px)
+            trial_frames = 0
             for confidence, truth in predictor.predict(ds.trial(trial_id)):
                 trial_counts.update(confidence, truth)
-                frames += len(truth)
+                trial_frames += len(truth)
+            frames += trial_frames
             _add_counts(counts, trial_counts)
             per_trial[trial_id] = {s: pr_auc(c) for s, c in trial_counts.curves().items()}
-            if progress is not None:
-                progress(trial_id)
+            counter.advance(item=trial_id, frames=trial_frames)
     return EvalResult(predictor.name, data.dataset, predictor.size, ids, frames, counts.curves(),
                       time.perf_counter() - started, per_trial)
 
 
 def evaluate(source: str | os.PathLike[str], data: DataSelection, params: EvalParams | None = None,
-             progress: Callable[[str], None] | None = None) -> EvalResult:
+             progress: Progress | None = None) -> EvalResult:
     """Evaluate ``"baseline"`` or a run directory on a dataset selection (see :func:`run_predictor`).
 
     Raises:

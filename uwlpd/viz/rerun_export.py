@@ -26,7 +26,6 @@ import json
 import logging
 import os
 import uuid
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -35,6 +34,7 @@ import numpy as np
 from uwlpd.errors import ExportError, require
 from uwlpd.meta.geometry import ThermalMap
 from uwlpd.meta.trial import CameraModel
+from uwlpd.progress import Progress, ProgressTask
 from uwlpd.store.dataset import Dataset, Trial
 from uwlpd.viz.trial import registered_thermal
 
@@ -69,7 +69,7 @@ class RerunExport:
 
 def export_rerun(
     dataset: Dataset, trial_id: str, path: str | os.PathLike[str], *, every: int = 1,
-    jpeg_quality: int | None = None, progress: Callable[[int], None] | None = None,
+    jpeg_quality: int | None = None, progress: Progress | None = None,
 ) -> RerunExport:
     """Write one trial as a rerun recording.
 
@@ -80,7 +80,8 @@ def export_rerun(
         path: the ``.rrd`` to write (replaced if it exists).
         every: write every ``every``-th frame (1 = all); frames keep their own index and time.
         jpeg_quality: store color as JPEG of this quality (1-100) instead of raw RGB (smaller files).
-        progress: called with each frame index after it is logged.
+        progress: gets an ``"export rerun"`` task in frames (``total``: the frames written), each
+            event after a frame is logged, with its index as ``info["frame"]``.
 
     Returns:
         What was written.
@@ -103,7 +104,8 @@ def export_rerun(
     try:
         rec.save(partial)
         _log_static(rr, rec, dataset, trial, result)
-        _log_frames(rr, rec, dataset, trial, result, range(0, len(trial), every), jpeg_quality, progress)
+        _log_frames(rr, rec, dataset, trial, result, range(0, len(trial), every), jpeg_quality,
+                    ProgressTask(progress, "export rerun", result.frames, "frame"))
         rec.flush()
         rec.disconnect()
         os.replace(partial, out)
@@ -153,7 +155,7 @@ def _log_static(rr: Any, rec: Any, dataset: Dataset, trial: Trial, result: Rerun
 
 
 def _log_frames(rr: Any, rec: Any, dataset: Dataset, trial: Trial, result: RerunExport, frames: range,
-                jpeg_quality: int | None, progress: Callable[[int], None] | None) -> None:
+                jpeg_quality: int | None, counter: ProgressTask) -> None:
     thermal_map = _thermal_map(dataset, trial, result)
     stamps_ns = np.asarray(trial.time_ns[:], np.int64)
     entities: dict[str, None] = {}
@@ -163,8 +165,7 @@ def _log_frames(rr: Any, rec: Any, dataset: Dataset, trial: Trial, result: Rerun
         for entity, archetype in _frame_archetypes(rr, trial, index, thermal_map, jpeg_quality):
             rec.log(entity, archetype)
             entities[entity] = None
-        if progress is not None:
-            progress(index)
+        counter.advance(item=f"frame {index}", frame=index)
     result.entities.extend(entities)
 
 

@@ -17,7 +17,7 @@ import json
 import multiprocessing
 import os
 import shutil
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from uwlpd.errors import SiteError, SiteExistsError
+from uwlpd.progress import Progress, ProgressTask
 from uwlpd.release.staging import output_lock, remove_stale_staging, staging_path
 from uwlpd.store import layout
 from uwlpd.store.commit import canonical_json
@@ -36,9 +37,6 @@ from uwlpd.viz.site.trial_assets import PAGE_DATA, build_trial_assets, folder_by
 RECORD_NAME = "build-record.json"
 """The site's build record: which trials it holds, with their keys; marks a folder as a site."""
 TRIALS_DIR = "trials"
-
-Progress = Callable[[str, int], None]
-"""Called with a trial id and the number of trials after each trial is built or reused."""
 
 
 @dataclass
@@ -69,7 +67,8 @@ def build_site(dataset: str | os.PathLike[str], output: str | os.PathLike[str], 
             site this function built (it is updated), anything else is refused.
         query: only the trials this query selects (``docs/query.md``); default all.
         workers: processes that build trial assets. params: sizes and quality.
-        progress: called after each trial.
+        progress: gets a ``"site"`` task in trials (``total``: the trials selected), each event
+            naming the trial whose assets were just built or kept, ``info["reused"]`` saying which.
 
     Raises:
         SiteExistsError: ``output`` exists and is not a site. SiteError: the query selects no
@@ -111,16 +110,17 @@ def _build_in(tmp: Path, dataset: str, out: Path, query: str | None, workers: in
         url = ds.url
     old = read_record(out)
     (tmp / TRIALS_DIR).mkdir()
+    counter = ProgressTask(progress, "site", len(ids), "trial")
     todo = []
     for tid in ids:
         if old.get(tid) == keys[tid] and _reuse(out / TRIALS_DIR / tid, tmp / TRIALS_DIR / tid):
             report.reused.append(tid)
-            _tick(progress, tid, len(ids))
+            counter.advance(item=tid, reused=True)
         else:
             todo.append(tid)
     for tid in _run(url, todo, tmp / TRIALS_DIR, workers, params):
         report.built.append(tid)
-        _tick(progress, tid, len(ids))
+        counter.advance(item=tid, reused=False)
     pages = {tid: json.loads((tmp / TRIALS_DIR / tid / PAGE_DATA).read_bytes()) for tid in ids}
     with open_dataset(dataset) as ds:
         report.calibrations = write_pages(tmp, ds, pages, params, query)
@@ -130,11 +130,6 @@ def _build_in(tmp: Path, dataset: str, out: Path, query: str | None, workers: in
     (tmp / RECORD_NAME).write_text(json.dumps(record, indent=1, sort_keys=True) + "\n")
     report.total_bytes = sum(p.stat().st_size for p in tmp.rglob("*") if p.is_file())
     return report
-
-
-def _tick(progress: Progress | None, tid: str, total: int) -> None:
-    if progress is not None:
-        progress(tid, total)
 
 
 def _select(ds: Dataset, query: str | None) -> list[str]:
