@@ -71,7 +71,7 @@ def time_uwlpd(root: Path, workers: int) -> float:
     tree = FileTree.at(root)
     start = time.perf_counter()
     sizes = tree.sizes()
-    hash_files(tree, sizes, sizes=sizes, workers=workers, progress=False)
+    hash_files(tree, sizes, sizes=sizes, workers=workers)
     return time.perf_counter() - start
 
 
@@ -104,7 +104,7 @@ def main() -> None:
         print(f"uwlpd hash_files, 1 thread:{best_1:6.2f} s  {size / best_1 / 1e6:7.0f} MB/s")
         print(f"ratio (uwlpd speed / sha256sum speed): {best_c / best_u:.2f}x  (target >= 0.5x)")
         start = time.perf_counter()
-        build_release(store, Path(tmp) / "release", "1.0.0", workers=args.workers, progress=False)
+        build_release(store, Path(tmp) / "release", "1.0.0", workers=args.workers)
         build_s = time.perf_counter() - start
         print(f"release build (copy + digests of decoded arrays + sha256 + verify): {build_s:.1f} s, "
               f"{size / build_s / 1e6:.0f} MB/s of store")
