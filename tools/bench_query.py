@@ -123,7 +123,8 @@ def _time_ms(fn: Callable[[], object], runs: int) -> list[float]:
 
 
 def _p95(times: list[float]) -> float:
-    return statistics.quantiles(times, n=20)[-1]
+    """The 95th percentile (with one run, that run)."""
+    return statistics.quantiles(times, n=20)[-1] if len(times) > 1 else times[0]
 
 
 def bench_one(rows: list[Row], expression: str, predicate: Predicate, runs: int) -> dict[str, Any]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import struct
 from pathlib import Path
 
@@ -63,7 +64,9 @@ def test_every_compression_reads_the_same_frames(tmp_path: Path, compression: st
 def test_a_flipped_pixel_is_a_chunk_crc_error(tmp_path: Path) -> None:
     path = _write(tmp_path / "x.mcap")
     _flip_pixel(path)
-    with pytest.raises(CorruptRecordingError, match=rf"^{path}: record \d+ \(a uncompressed chunk\): CRC-32 mismatch"):
+    message = (rf"^{re.escape(str(path))}: record \d+ \(an uncompressed chunk\): CRC-32 mismatch, the chunk's "
+               r"bytes are damaged; re-copy the recording$")  # as docs/recordings.md shows it
+    with pytest.raises(CorruptRecordingError, match=message):
         open_recording(path)
 
 

@@ -62,6 +62,9 @@ def test_diff_names_added_relabelled_and_fixed_trials(tmp_path: Path, dataset: P
     assert result.changed["r2"].attributes == {"variables.motion": "changed"}
     changed = "~ r1: arrays cache/frame_index, labels/liquid; attributes provenance.groundtruth.threshold"
     assert changed in result.lines()
+    assert result.lines() == [  # the example of docs/releases.md, "Diffing"
+        "1.0.0 -> 2.0.0: 1 added, 0 removed, 2 changed, 2 unchanged trials", "+ r3", changed,
+        "~ r2: attributes variables.motion"]
     manifest = read_manifest(v2)
     assert manifest.parent is not None and manifest.parent.version == "1.0.0"
     assert {n: s.query for n, s in manifest.splits.items()} == release_splits(release)  # from the parent

@@ -125,6 +125,12 @@ def test_a_signal_saves_a_checkpoint_and_resume_continues(dataset: Path, tmp_pat
     assert f"continue with: uwlpd train -o {out} --resume" in stderr
     steps = RunDir(out).checkpoint_steps()
     assert len(steps) == 1 and 0 < steps[0] < 1000, steps
+    # The two lines docs/training.md shows ("Stopping"), with this run's step and checkpoint.
+    where = re.escape(str(out))
+    stopped = re.search(rf"^{sig.name} stopped training of {where} at step (\d+) of 100000; checkpoint "
+                        rf"{where}/checkpoints/step-(\d{{8}})\.pt written\ncontinue with: uwlpd train -o {where} "
+                        r"--resume$", stderr, flags=re.M)
+    assert stopped and int(stopped[1]) == int(stopped[2]) == steps[0], stderr
     # The checkpoint is the last finished step: the metrics log reaches exactly it.
     assert max(int(r["step"]) for r in read_metrics(RunDir(out))) == steps[0]
     # Not a terminal: the progress went to the log as lines (the first logged line at least).

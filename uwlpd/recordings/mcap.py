@@ -128,7 +128,7 @@ def _chunk_records(chunk: Any, number: int, where: str) -> list[Any]:
     from mcap.records import Chunk
     from mcap.stream_reader import breakup_chunk
 
-    at = f"{where}: record {number} (a {chunk.compression or 'uncompressed'} chunk)"
+    at = f"{where}: record {number} ({f'a {chunk.compression}' if chunk.compression else 'an uncompressed'} chunk)"
     if chunk.uncompressed_size > MAX_CHUNK_BYTES:
         raise CorruptRecordingError(f"{at} declares {chunk.uncompressed_size:,} bytes uncompressed; the limit is "
                                     f"{MAX_CHUNK_BYTES:,} (damaged file)")
