@@ -35,6 +35,8 @@ QUICK: dict[str, list[str]] = {
     "tools/bench_color.py": ["--tries", "1", "--reads", "100", "--settings", "lossless,jpeg:90", "--no-loader"],
     "tools/bench_loaders.py": ["--frames", "34", "--trials", "1"],  # a 32-frame window after sync
     "tools/bench_site.py": ["--trials", "2", "--frames-each", "16"],
+    "tools/bench_synth.py": ["--frames", "4"],
+    "tools/bench_release.py": ["--trials", "1", "--frames", "8", "--repeat", "1"],
     "tools/train_vs_baseline.py": ["--train-trials", "1", "--test-trials", "1", "--frames", "12", "--scale", "0.25",
                                    "--size", "64x48", "--crop", "32", "--pretrain-steps", "1", "--steps", "1",
                                    "--batch-size", "1"],
@@ -118,6 +120,9 @@ def tool_runs(ingest_inputs: str, demo_dataset: str, tmp_path_factory: pytest.Te
         "ingest": ToolRun(_lines(INGEST)[0], ["--keep", ingest_inputs]),
         "color-ingest": ToolRun(color_ingest, ["--keep", ingest_inputs]),
         "bindings": ToolRun(bindings, []),
+        # named in docs/benchmarks.md's text, in no block
+        "synth": ToolRun([".venv/bin/python", "tools/bench_synth.py"], []),
+        "release": ToolRun([".venv/bin/python", "tools/bench_release.py"], []),
     }
     with ThreadPoolExecutor(2) as pool:
         for run in runs.values():
@@ -163,6 +168,14 @@ def test_the_color_codec_benchmarks_run(tool_runs: dict[str, ToolRun]) -> None:
 def test_the_site_benchmark_runs_on_a_given_dataset(tool_runs: dict[str, ToolRun]) -> None:
     out = tool_runs["site"].output()
     assert "assets" in out and "rebuild" in out.lower(), out
+
+
+@pytest.mark.slow
+def test_the_benchmarks_named_in_the_text_run(tool_runs: dict[str, ToolRun]) -> None:
+    text = (ROOT / "docs" / "benchmarks.md").read_text()
+    for name, shows in (("synth", "generation (render+write)"), ("release", "ratio (uwlpd speed / sha256sum speed)")):
+        assert f"`{tool_runs[name].tool}`" in text
+        assert shows in tool_runs[name].output()
 
 
 @pytest.fixture(scope="module")

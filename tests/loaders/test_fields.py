@@ -129,11 +129,11 @@ def test_registered_thermal_needs_the_calibration(tmp_path: Path) -> None:
 
 
 def test_the_loaders_doc_snippets_run(demo: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    from ..docs.test_recipes import ROOT, code_blocks
+    from ..docs.markdown import blocks
 
     monkeypatch.chdir(tmp_path)
     (tmp_path / "ds.zarr").symlink_to(demo)
-    first, second = code_blocks(ROOT / "docs" / "loaders.md", "python")
+    first, second = (block.text for block in blocks("docs/loaders.md") if block.lang == "python")
     names: dict[str, object] = {}
     exec(compile(first, "docs/loaders.md", "exec"), names)
     batch = names["batch"]
