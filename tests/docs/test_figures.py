@@ -68,6 +68,6 @@ def test_the_commits_named_next_to_figures_exist() -> None:
     assert not unknown, f"commits named next to figures that git does not know: {unknown}"
 
 
-def test_only_known_exemptions() -> None:
-    markers = {t.marker for path in DOCS for t in tables(path) if t.marker is not None}
-    assert markers <= set(EXEMPT), markers
+def test_no_table_of_figures_is_exempted() -> None:
+    markers = {(t.path, t.line, t.marker) for path in DOCS for t in tables(path) if t.marker is not None}
+    assert not markers, markers
