@@ -49,7 +49,8 @@ def test_killed_convert_leaves_nothing_and_a_rerun_completes(source: Path, tmp_p
             break
         # killed before the rename: nothing visible ...
         assert checked.exit_code == 1 and "no dataset at" in checked.stderr and "Traceback" not in checked.output
-        left = [n for n in os.listdir(tmp_path) if n.startswith(".")]
+        # (a dead writer's lock file is not a write: the next writer takes it over and removes it)
+        left = [n for n in os.listdir(tmp_path) if n.startswith(".") and not n.endswith(".uwlpd-lock")]
         if left:  # ... and what is left is reported as incomplete
             assert "interrupted write" in checked.stderr and "incomplete" in checked.stderr
     assert killed >= 1  # the seeded moments fall inside the convert
