@@ -3,6 +3,7 @@ tell to set it up."""
 
 from __future__ import annotations
 
+import os
 import re
 import shutil
 import subprocess
@@ -80,8 +81,11 @@ def test_make_demo_and_make_test_set_up_and_run_what_the_readme_says(target: str
     lines = [c for c in find("README.md", "make demo").text.splitlines() if c.strip()]
     assert [line.split()[:2] for line in lines] == [["make", "demo"], ["make", "test"]]
     venv = tmp_path / ".venv"  # not there: make shows every step a fresh machine runs
-    plan = subprocess.run([make, "-n", target, f"VENV={venv}"], capture_output=True, text=True, check=True,
-                          cwd=Path(__file__).resolve().parents[2]).stdout
+    # run as from a shell: under `make test` (CI) the inherited MAKEFLAGS/MAKELEVEL would add
+    # "Entering directory" lines around the plan
+    env = {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MAKELEVEL", "MFLAGS")}
+    plan = subprocess.run([make, "--no-print-directory", "-n", target, f"VENV={venv}"], capture_output=True,
+                          text=True, check=True, cwd=Path(__file__).resolve().parents[2], env=env).stdout
     for step in ("bash tools/setup_system.sh", f"-m venv {venv}", "pip install --quiet 'torch==2.13.0'",
                  "pip install --quiet -e '.[models,dask,dev]'"):
         assert step in plan, (step, plan)
