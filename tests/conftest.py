@@ -60,6 +60,19 @@ def make_sim(trial_id: str, seed: int = 0, frames: int = 4) -> tuple[Any, dict[s
 
 
 @pytest.fixture
+def hf(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Any:
+    """``datasets`` offline, with its caches in ``tmp_path``."""
+    for name in ("HF_DATASETS_OFFLINE", "HF_HUB_OFFLINE"):
+        monkeypatch.setenv(name, "1")
+    monkeypatch.setenv("HF_HOME", str(tmp_path / "hf-home"))
+    monkeypatch.setenv("HF_DATASETS_CACHE", str(tmp_path / "hf-cache"))
+    datasets = pytest.importorskip("datasets")
+    monkeypatch.setattr(datasets.config, "HF_DATASETS_OFFLINE", True)
+    monkeypatch.setattr(datasets.config, "HF_HUB_OFFLINE", True)
+    return datasets
+
+
+@pytest.fixture
 def robot_trial() -> Callable[..., tuple[Any, dict[str, np.ndarray]]]:
     """Factory: ``robot_trial(trial_id, seed=0, frames=5, **variables)``."""
     return make_robot

@@ -28,17 +28,27 @@ def test_options_merge_file_then_flags(tmp_path: Path) -> None:
         parse_storage_options([], str(path))
 
 
-def test_info_and_convert_on_s3_with_options(s3_endpoint: str, bucket: str, tmp_path: Path,
-                                             monkeypatch: pytest.MonkeyPatch) -> None:
-    local = tmp_path / "demo.zarr"
-    with uwlpd.create_dataset(local, {"name": "demo"}) as writer:
+def _two_trials(path: Path) -> Path:
+    """A local dataset of two robot trials, ``r0`` and ``r1``."""
+    with uwlpd.create_dataset(path, {"name": "demo"}) as writer:
         for i in range(2):
             writer.add_trial(*make_robot(f"r{i}", seed=i))
+    return path
+
+
+def _only_flags(monkeypatch: pytest.MonkeyPatch) -> None:
+    """No S3 credentials or endpoint in the environment or in files: only the -s flags give them."""
     for name in ("AWS_ACCESS_KEY_ID", "AWS_SECRET_ACCESS_KEY", "AWS_ENDPOINT_URL"):
         monkeypatch.delenv(name)
     monkeypatch.setenv("AWS_EC2_METADATA_DISABLED", "true")
     monkeypatch.setenv("AWS_SHARED_CREDENTIALS_FILE", os.devnull)
     monkeypatch.setenv("AWS_CONFIG_FILE", os.devnull)
+
+
+def test_info_and_convert_on_s3_with_options(s3_endpoint: str, bucket: str, tmp_path: Path,
+                                             monkeypatch: pytest.MonkeyPatch) -> None:
+    local = _two_trials(tmp_path / "demo.zarr")
+    _only_flags(monkeypatch)
     url = f"{bucket}/demo.zarr"
     flags = ["-s", f"endpoint_url={s3_endpoint}", "-s", "key=testing", "-s", "secret=sekrit-but-accepted"]
     runner = CliRunner()
@@ -59,15 +69,6 @@ def test_info_and_convert_on_s3_with_options(s3_endpoint: str, bucket: str, tmp_
     result = runner.invoke(cli, ["info", url, "-s", f"endpoint_url={s3_endpoint}", "-s", "skip_instance_cache=true"])
     assert result.exit_code == 1
     assert f"error: cannot access {url}" in result.output and "NoCredentialsError" in result.output
-
-
-def _only_flags(monkeypatch: pytest.MonkeyPatch) -> None:
-    """No S3 credentials or endpoint in the environment or in files: only the -s flags give them."""
-    for name in ("AWS_ACCESS_KEY_ID", "AWS_SECRET_ACCESS_KEY", "AWS_ENDPOINT_URL"):
-        monkeypatch.delenv(name)
-    monkeypatch.setenv("AWS_EC2_METADATA_DISABLED", "true")
-    monkeypatch.setenv("AWS_SHARED_CREDENTIALS_FILE", os.devnull)
-    monkeypatch.setenv("AWS_CONFIG_FILE", os.devnull)
 
 
 def test_ingest_sim_and_show_on_s3_with_options(s3_endpoint: str, bucket: str, tmp_path: Path,
@@ -102,10 +103,7 @@ def test_release_diff_on_s3_with_options(s3_endpoint: str, bucket: str, tmp_path
                                          monkeypatch: pytest.MonkeyPatch) -> None:
     from uwlpd.release import build_release, publish_release
 
-    local = tmp_path / "ds.zarr"
-    with uwlpd.create_dataset(local, {"name": "demo"}) as writer:
-        for i in range(2):
-            writer.add_trial(*make_robot(f"r{i}", seed=i))
+    local = _two_trials(tmp_path / "ds.zarr")
     build_release(local, tmp_path / "v1", "1.0.0")
     with uwlpd.DatasetWriter.open(local) as writer:
         writer.add_trial(*make_robot("r2", seed=2))

@@ -98,19 +98,6 @@ def test_the_card_starts_with_the_metadata_shown(releases: Path) -> None:
     assert real["license"] == real["license"].lower()
 
 
-@pytest.fixture
-def hf(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Any:
-    """``datasets`` offline, with its caches in ``tmp_path``."""
-    for name in ("HF_DATASETS_OFFLINE", "HF_HUB_OFFLINE"):
-        monkeypatch.setenv(name, "1")
-    monkeypatch.setenv("HF_HOME", str(tmp_path / "hf-home"))
-    monkeypatch.setenv("HF_DATASETS_CACHE", str(tmp_path / "hf-cache"))
-    datasets = pytest.importorskip("datasets")
-    monkeypatch.setattr(datasets.config, "HF_DATASETS_OFFLINE", True)
-    monkeypatch.setattr(datasets.config, "HF_HUB_OFFLINE", True)
-    return datasets
-
-
 @runs(("docs/releases.md", "from datasets import load_dataset"))
 def test_the_hub_snippet_loads_the_tables(releases: Path, hf: Any, monkeypatch: pytest.MonkeyPatch) -> None:
     import uwlpd

@@ -34,19 +34,6 @@ def _truth(release: Path) -> tuple[list[dict[str, Any]], list[dict[str, Any]], l
     return trials, frames, members
 
 
-@pytest.fixture
-def hf(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Any:
-    """``datasets`` offline, with its caches in ``tmp_path``."""
-    for name in ("HF_DATASETS_OFFLINE", "HF_HUB_OFFLINE"):
-        monkeypatch.setenv(name, "1")
-    monkeypatch.setenv("HF_HOME", str(tmp_path / "hf-home"))
-    monkeypatch.setenv("HF_DATASETS_CACHE", str(tmp_path / "hf-cache"))
-    datasets = pytest.importorskip("datasets")
-    monkeypatch.setattr(datasets.config, "HF_DATASETS_OFFLINE", True)
-    monkeypatch.setattr(datasets.config, "HF_HUB_OFFLINE", True)
-    return datasets
-
-
 def test_parquet_tables_hold_the_catalog_frames_and_splits(release: Path) -> None:
     trials, frames, members = _truth(release)
     assert pq.read_table(release / "trials.parquet").to_pylist() == trials

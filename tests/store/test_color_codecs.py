@@ -140,12 +140,17 @@ def test_jpegxl_lossy_is_close(tmp_path: Path) -> None:
     assert min(psnr(f, g) for f, g in zip(frames, arrays["color"], strict=True)) > 33
 
 
+def _flip(path: Path, offset: int, mask: int) -> None:
+    """XOR the byte at ``offset`` of the file with ``mask``."""
+    data = bytearray(path.read_bytes())
+    data[offset] ^= mask
+    path.write_bytes(bytes(data))
+
+
 def test_a_damaged_jpeg_frame_is_an_error_naming_the_shard(tmp_path: Path) -> None:
     _, color_dir = write(tmp_path / "ds.zarr", "jpeg:90")
     shard = color_dir / "c" / "0" / "0" / "0" / "0"
-    data = bytearray(shard.read_bytes())
-    data[600] ^= 0xFF
-    shard.write_bytes(bytes(data))
+    _flip(shard, 600, 0xFF)
     with uwlpd.open_dataset(tmp_path / "ds.zarr") as ds, pytest.raises(CorruptDataError, match=str(shard)):
         ds.trial("r0").color[0]
 
@@ -214,9 +219,7 @@ def test_convert_keeps_lossy_frames_as_stored(tmp_path: Path) -> None:
 def test_convert_refuses_a_damaged_lossy_shard(tmp_path: Path) -> None:
     _, color_dir = write(tmp_path / "a.zarr", "jpeg:90")
     shard = color_dir / "c" / "1" / "0" / "0" / "0"
-    data = bytearray(shard.read_bytes())
-    data[10] ^= 0x01
-    shard.write_bytes(bytes(data))
+    _flip(shard, 10, 0x01)
     with pytest.raises(UwlpdError, match=r"shard .*c/1/0/0/0 is damaged"):
         convert_dataset(tmp_path / "a.zarr", tmp_path / "b.zarr")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.zarr"]
