@@ -56,7 +56,7 @@ from uwlpd.release.manifest import (
 )
 from uwlpd.release.reading import read_manifest_bytes, release_tree, store_url
 from uwlpd.release.splits import resolve_splits, write_split_table
-from uwlpd.release.staging import output_lock, remove_stale_staging, staging_path, write_atomic
+from uwlpd.release.staging import output_lock, staging_directory, write_atomic
 from uwlpd.release.summary import ReleaseSummary, summarize, trials_csv
 from uwlpd.release.verify import verify_release
 from uwlpd.store import layout
@@ -113,15 +113,9 @@ def build_release(
     }
     with output_lock(out, "built"):
         _refuse_existing(out)
-        remove_stale_staging(out)
-        tmp = staging_path(out)
-        tmp.mkdir()
-        try:
+        with staging_directory(out) as tmp:
             manifest = _build_in(tmp, job)
             os.rename(tmp, out)
-        except BaseException:
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise
     return manifest
 
 

@@ -68,6 +68,21 @@ def write_atomic(path: Path, data: bytes) -> None:
 
 
 @contextlib.contextmanager
+def staging_directory(path: Path) -> Iterator[Path]:
+    """A fresh hidden staging folder for output ``path`` (what an interrupted run left is removed
+    first), to fill and rename into place within the block; removed if the block fails. Use it
+    under :func:`output_lock`."""
+    remove_stale_staging(path)
+    tmp = staging_path(path)
+    tmp.mkdir()
+    try:
+        yield tmp
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+@contextlib.contextmanager
 def output_lock(path: Path, what: str = "written") -> Iterator[None]:
     """Hold the exclusive lock of output ``path`` for the block; ``what`` the holder does to it
     (``"built"``, ``"published"``), for the message another process gets.

@@ -26,7 +26,7 @@ from typing import Any
 
 from uwlpd.errors import SiteError, SiteExistsError
 from uwlpd.progress import Progress, ProgressTask
-from uwlpd.release.staging import output_lock, remove_stale_staging, staging_path
+from uwlpd.release.staging import output_lock, staging_directory, staging_path
 from uwlpd.store import layout
 from uwlpd.store.commit import canonical_json
 from uwlpd.store.dataset import Dataset, open_dataset
@@ -82,15 +82,9 @@ def build_site(dataset: str | os.PathLike[str], output: str | os.PathLike[str], 
     _check_output(out)
     with output_lock(out, "built"):
         _check_output(out)
-        remove_stale_staging(out)
-        tmp = staging_path(out)
-        tmp.mkdir()
-        try:
+        with staging_directory(out) as tmp:
             report = _build_in(tmp, os.fspath(dataset), out, query, workers, chosen, progress)
             _swap_in(tmp, out)
-        except BaseException:
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise
     report.output = out
     return report
 
