@@ -145,9 +145,10 @@ it 6.8x smaller, but a trial only ~5 % smaller in all, at 0.7x the write and 0.5
 speed; bit shuffle compresses real depth less. Thermal 1.9x on real Optris frames (zstd: 2.2x)
 decoded ~5x faster than with zstd, which held sequential reads below half the speed of
 memory-mapped files (docs/benchmarks.md)."""
-MASKS = Codec("lz4", 9, "noshuffle")
-"""Labels (0/1, small integers): lz4, ~200x smaller and decoded in ~20 us a frame; zstd
-would be 3-8x smaller still but 3-15x slower on every random frame read."""
+MASKS = Codec("blosclz", 9, "noshuffle")
+"""Labels (0/1, small integers): blosclz, ~190-220x smaller and decoded in ~20 us a 640x480 frame,
+where lz4 took 26-70 us (and stored 2-15 % more); zstd would be 3-8x smaller still but 3-15x
+slower on every random frame read (docs/benchmarks.md)."""
 SMALL = Codec("zstd", 3, "shuffle")
 """Small arrays that are not per frame (stamps, points)."""
 

@@ -20,7 +20,7 @@ from uwlpd.errors import CorruptDataError
 from uwlpd.store.backend import JSONDict
 from uwlpd.store.checksum import file_checksum
 from uwlpd.store.zarr_direct import ShardLayout, shard_layout
-from uwlpd.store.zarr_reads import read_frames
+from uwlpd.store.zarr_reads import read_frame, read_frames
 
 
 def frame_selection(key: Any, shape: tuple[int, ...]) -> tuple[Sequence[int], tuple[Any, ...], bool] | None:
@@ -160,6 +160,8 @@ class ZarrArray:
 
     def __getitem__(self, key: Any) -> np.ndarray:
         if self._layout is not None:
+            if type(key) is int and 0 <= key < self._layout.shape[0]:  # one frame: the random read's path
+                return read_frame(self._layout, key)
             selection = frame_selection(key, self._layout.shape)
             if selection is not None:
                 frames, rest, single = selection

@@ -84,6 +84,7 @@ class ShardLayout:
     codec: StoredChunks
     chunk_key: Callable[[int], str]
     committed: Mapping[int, tuple[int, int]] = field(default_factory=dict, compare=False)
+    _paths: dict[int, str] = field(default_factory=dict, init=False, compare=False, repr=False)
 
     @property
     def chunk_shape(self) -> tuple[int, ...]:
@@ -107,7 +108,10 @@ class ShardLayout:
 
     def shard_path(self, shard: int) -> str:
         """File of shard number ``shard``."""
-        return os.path.join(self.directory, self.chunk_key(shard))
+        path = self._paths.get(shard)
+        if path is None:
+            path = self._paths[shard] = os.path.join(self.directory, self.chunk_key(shard))
+        return path
 
 
 def shard_layout(array: zarr.Array[Any]) -> ShardLayout | None:
@@ -178,12 +182,12 @@ def clear_index_cache() -> None:
         _verified.clear()
 
 
-def open_committed(layout: ShardLayout, shard: int) -> tuple[int, str] | None:
+def open_committed(layout: ShardLayout, shard: int) -> tuple[int, str, os.stat_result] | None:
     """Open shard file ``shard`` for reading, checked against the commit record.
 
     Returns:
-        ``(fd, path)`` (the caller closes ``fd``), or ``None`` when there is no file and the record
-        lists none (the shard holds only the fill value).
+        ``(fd, path, stat)`` (the caller closes ``fd``; ``stat`` is its ``os.fstat``), or ``None``
+        when there is no file and the record lists none (the shard holds only the fill value).
 
     Raises:
         CorruptDataError: the file is missing though the trial was committed with it, or it differs
@@ -197,15 +201,17 @@ def open_committed(layout: ShardLayout, shard: int) -> tuple[int, str] | None:
             raise corrupt(path, "the file is missing, but the trial was committed with it") from None
         return None
     try:
-        verify_committed(layout, shard, fd, path)
+        st = os.fstat(fd)
+        verify_committed(layout, shard, fd, path, st)
     except BaseException:
         os.close(fd)
         raise
-    return fd, path
+    return fd, path, st
 
 
-def verify_committed(layout: ShardLayout, shard: int, fd: int, path: str) -> None:
-    """Check an open shard file against the commit record (size always; checksum once per version).
+def verify_committed(layout: ShardLayout, shard: int, fd: int, path: str, st: os.stat_result | None = None) -> None:
+    """Check an open shard file (``st``: its ``os.fstat``, taken here if not given) against the
+    commit record (size always; checksum once per version).
 
     Raises:
         CorruptDataError: the file differs from the one the trial was committed with.
@@ -214,7 +220,7 @@ def verify_committed(layout: ShardLayout, shard: int, fd: int, path: str) -> Non
     if entry is None:
         return
     size, crc = entry
-    st = os.fstat(fd)
+    st = os.fstat(fd) if st is None else st
     if st.st_size != size:
         raise corrupt(path, f"it has {st.st_size} bytes, but the trial was committed with {size} (truncated or "
                              "replaced)")
@@ -236,8 +242,11 @@ def corrupt(path: str, what: str) -> CorruptDataError:
     return CorruptDataError(f"shard {path} is damaged: {what}; re-write the trial or restore the file")
 
 
-def shard_index(layout: ShardLayout, fd: int, path: str) -> list[tuple[int, int] | None]:
-    """``(offset, nbytes)`` of each inner chunk of the open shard ``fd`` (``None``: not stored).
+def shard_index(
+    layout: ShardLayout, fd: int, path: str, st: os.stat_result | None = None
+) -> list[tuple[int, int] | None]:
+    """``(offset, nbytes)`` of each inner chunk of the open shard ``fd`` (``None``: not stored;
+    ``st``: the file's ``os.fstat``, taken here if not given).
 
     Parsed indexes are cached by ``(path, inode, mtime_ns, size)``, so a replaced file is
     read afresh; the index's crc32c is checked whenever it is parsed.
@@ -246,7 +255,7 @@ def shard_index(layout: ShardLayout, fd: int, path: str) -> list[tuple[int, int]
         CorruptDataError: the file is too short, the checksum does not match, or an entry points
             outside the file.
     """
-    st = os.fstat(fd)
+    st = os.fstat(fd) if st is None else st
     key = (path, st.st_ino, st.st_mtime_ns, st.st_size)
     cached = _index_cache.get(key)
     if cached is not None:
@@ -362,9 +371,9 @@ def copy_shard(source: ShardLayout, target: ShardLayout, shard: int) -> tuple[in
     opened = open_committed(source, shard)
     if opened is None:
         return None
-    fd, _ = opened
+    fd, _, st = opened
     try:
-        data = os.pread(fd, os.fstat(fd).st_size, 0)
+        data = os.pread(fd, st.st_size, 0)
     finally:
         os.close(fd)
     out = target.shard_path(shard)

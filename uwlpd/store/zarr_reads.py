@@ -161,7 +161,11 @@ def read_frames(layout: ShardLayout, frames: Sequence[int]) -> np.ndarray:
 
 def read_frame(layout: ShardLayout, frame: int) -> np.ndarray:
     """One frame (a valid, non-negative index): array of shape ``shape[1:]``."""
-    return read_frames(layout, range(frame, frame + 1)).reshape(layout.shape[1:])
+    if layout.chunk_frames != 1:
+        return read_frames(layout, range(frame, frame + 1)).reshape(layout.shape[1:])
+    out = np.empty(layout.chunk_shape, dtype=layout.dtype)
+    _read_one(layout, frame, out)
+    return out.reshape(layout.shape[1:])
 
 
 def _read_one(layout: ShardLayout, frame: int, out: np.ndarray) -> None:
@@ -171,15 +175,30 @@ def _read_one(layout: ShardLayout, frame: int, out: np.ndarray) -> None:
     if opened is None:
         out[...] = layout.fill_value
         return
-    fd, path = opened
+    fd, path, st = opened
     try:
-        span = shard_index(layout, fd, path)[j]
+        span = shard_index(layout, fd, path, st)[j]
         if span is None:
             out[...] = layout.fill_value
         else:
-            _read_group(layout, _Shard(fd, path, []), [_Chunk(*span, out)], out)
+            _read_chunk(layout, fd, path, span[0], span[1], out)
     finally:
         os.close(fd)
+
+
+def _read_chunk(layout: ShardLayout, fd: int, path: str, offset: int, nbytes: int, out: np.ndarray) -> None:
+    """Read, check and decode the one chunk at ``offset`` into ``out`` (the chunk's shape): what
+    :func:`_read_group` does for one chunk, with less bookkeeping (a random frame's path)."""
+    parts = layout.codec.plain_parts(nbytes, out)
+    if parts is None:
+        data: memoryview | None = _buffer(nbytes)
+        _preadv_all(fd, path, [data], offset)
+    else:
+        header, crc = parts
+        _preadv_all(fd, path, [b for b in (header, out.data.cast("B"), crc) if len(b)], offset)
+        data = _check_plain(layout, path, _Chunk(offset, nbytes, out), parts)
+    if data is not None:
+        decode_chunk(layout, path, data, out)
 
 
 def _read_shards(layout: ShardLayout, shards: list[tuple[int, list[tuple[int, int]]]], out: np.ndarray) -> None:
@@ -203,9 +222,9 @@ def _plan_shard(layout: ShardLayout, shard: int, wanted: list[tuple[int, int]], 
         for k, _ in wanted:
             out[k] = layout.fill_value
         return None
-    fd, path = opened
+    fd, path, st = opened
     try:
-        index = shard_index(layout, fd, path)
+        index = shard_index(layout, fd, path, st)
         rows: dict[int, list[tuple[int, int]]] = {}
         first = shard * layout.shard_frames
         for k, frame in wanted:
