@@ -112,7 +112,7 @@ class ImageChunkCodec:
     def plain_prefix(self, nbytes: int, out: np.ndarray) -> int | None:
         return None
 
-    def is_plain(self, prefix: bytes, nbytes: int, out: np.ndarray) -> bool:
+    def is_plain(self, prefix: bytes | bytearray, nbytes: int, out: np.ndarray) -> bool:
         return False
 
 

@@ -11,6 +11,7 @@ from typing import Any, Protocol
 import crc32c
 import numcodecs
 import numpy as np
+from numcodecs import blosc
 from zarr.codecs import BloscCodec, BytesCodec, Crc32cCodec, ZstdCodec
 
 from uwlpd.store.color_codecs import image_chunk_codec
@@ -41,7 +42,7 @@ class ChunkCodec(Protocol):
         """If ``nbytes`` stored bytes can be a plain copy of ``out``'s bytes, the length of the
         header before them (0: none); ``None`` when they cannot."""
 
-    def is_plain(self, prefix: bytes, nbytes: int, out: np.ndarray) -> bool:
+    def is_plain(self, prefix: bytes | bytearray, nbytes: int, out: np.ndarray) -> bool:
         """Whether the chunk read with that header is the plain copy now in ``out``."""
 
 
@@ -59,7 +60,7 @@ class RawCodec:
     def plain_prefix(self, nbytes: int, out: np.ndarray) -> int | None:
         return 0 if nbytes == out.nbytes else None
 
-    def is_plain(self, prefix: bytes, nbytes: int, out: np.ndarray) -> bool:
+    def is_plain(self, prefix: bytes | bytearray, nbytes: int, out: np.ndarray) -> bool:
         return True
 
 
@@ -98,14 +99,14 @@ class BloscChunkCodec:
         nbytes = int.from_bytes(data[4:8], "little") if len(data) >= BLOSC_HEADER else -1
         if nbytes != out.nbytes:
             raise ValueError(f"blosc chunk holds {nbytes} bytes, expected {out.nbytes}")
-        self._blosc.decode(data, out=out)
+        blosc.decompress(data, out)  # what Blosc.decode runs, without its buffer checks (4 us a call)
 
     def plain_prefix(self, nbytes: int, out: np.ndarray) -> int | None:
         """Blosc stores an incompressible buffer as its 16-byte header followed by the bytes
         unchanged (flag ``BLOSC_MEMCPYED``), as it does for camera color with lz4."""
         return BLOSC_HEADER if nbytes == out.nbytes + BLOSC_HEADER else None
 
-    def is_plain(self, prefix: bytes, nbytes: int, out: np.ndarray) -> bool:
+    def is_plain(self, prefix: bytes | bytearray, nbytes: int, out: np.ndarray) -> bool:
         stored = int.from_bytes(prefix[4:8], "little")
         compressed = int.from_bytes(prefix[12:16], "little")
         return bool(prefix[2] & BLOSC_MEMCPYED) and stored == out.nbytes and compressed == nbytes
@@ -146,7 +147,7 @@ class ZstdChunkCodec:
     def plain_prefix(self, nbytes: int, out: np.ndarray) -> int | None:
         return None
 
-    def is_plain(self, prefix: bytes, nbytes: int, out: np.ndarray) -> bool:
+    def is_plain(self, prefix: bytes | bytearray, nbytes: int, out: np.ndarray) -> bool:
         return False
 
 
@@ -228,10 +229,10 @@ class StoredChunks:
         Raises:
             ValueError: it was, and its checksum does not match.
         """
-        if not self.codec.is_plain(bytes(header), nbytes - len(crc), out):
+        if not self.codec.is_plain(header, nbytes - len(crc), out):
             return False
         if self.checksum:
-            _check_crc(crc32c.crc32c(out.data.cast("B"), crc32c.crc32c(bytes(header))), crc)
+            _check_crc(crc32c.crc32c(out.data.cast("B"), crc32c.crc32c(header)), crc)
         return True
 
     def read_direct(self, fd: int, offset: int, nbytes: int, out: np.ndarray) -> bool:

@@ -192,11 +192,14 @@ def _read_chunk(layout: ShardLayout, fd: int, path: str, offset: int, nbytes: in
     parts = layout.codec.plain_parts(nbytes, out)
     if parts is None:
         data: memoryview | None = _buffer(nbytes)
-        _preadv_all(fd, path, [data], offset)
+        buffers: list[memoryview | bytearray] = [data]
     else:
-        header, crc = parts
-        _preadv_all(fd, path, [b for b in (header, out.data.cast("B"), crc) if len(b)], offset)
-        data = _check_plain(layout, path, _Chunk(offset, nbytes, out), parts)
+        data = None
+        buffers = [b for b in (parts[0], out.data.cast("B"), parts[1]) if len(b)]
+    if os.preadv(fd, buffers, offset) != nbytes:  # a short read: read the rest, or say where the file ends
+        _preadv_all(fd, path, buffers, offset)
+    if parts is not None:
+        data = _check_plain(layout, path, nbytes, out, parts)
     if data is not None:
         decode_chunk(layout, path, data, out)
 
@@ -353,7 +356,7 @@ def _read_group(layout: ShardLayout, shard: _Shard, chunks: list[_Chunk], out: n
     _preadv_all(shard.fd, shard.path, buffers, chunks[0].offset)
     for c, parts, data in zip(chunks, plain, raw, strict=True):
         if parts is not None:
-            data = _check_plain(layout, shard.path, c, parts)
+            data = _check_plain(layout, shard.path, c.nbytes, c.dest, parts)
         if data is not None:
             decode_chunk(layout, shard.path, data, c.dest)
         for r, k in c.copies:
@@ -361,16 +364,17 @@ def _read_group(layout: ShardLayout, shard: _Shard, chunks: list[_Chunk], out: n
 
 
 def _check_plain(
-    layout: ShardLayout, path: str, chunk: _Chunk, parts: tuple[bytearray, bytearray]
+    layout: ShardLayout, path: str, nbytes: int, dest: np.ndarray, parts: tuple[bytearray, bytearray]
 ) -> memoryview | None:
-    """``None`` when the chunk read into its place was a plain copy (checked); else its stored bytes."""
+    """``None`` when the chunk of ``nbytes`` read into ``dest`` was a plain copy (checked); else its
+    stored bytes."""
     header, crc = parts
     try:
-        if layout.codec.check_plain(header, crc, chunk.nbytes, chunk.dest):
+        if layout.codec.check_plain(header, crc, nbytes, dest):
             return None
     except ValueError as exc:
         raise corrupt(path, f"a chunk does not decode ({exc})") from None
-    return memoryview(bytes(header) + chunk.dest.tobytes() + bytes(crc))
+    return memoryview(bytes(header) + dest.tobytes() + bytes(crc))
 
 
 def _preadv_all(fd: int, path: str, buffers: list[memoryview | bytearray], offset: int) -> None:
