@@ -394,7 +394,8 @@ CANDIDATES: dict[str, list[tuple[str, int, str, int]]] = {
     "thermal": [("lz4", 9, "shuffle", 0), ("lz4", 5, "shuffle", 0), ("lz4", 9, "bitshuffle", 0),
                 ("zstd", 1, "shuffle", 256 * K), ("zstd", 1, "shuffle", 0), ("zstd", 1, "bitshuffle", 256 * K),
                 ("zstd", 2, "shuffle", 256 * K)],
-    "labels/liquid": [("lz4", 9, "noshuffle", 0), ("lz4", 1, "noshuffle", 0), ("zstd", 1, "noshuffle", 0),
+    "labels/liquid": [("blosclz", 9, "noshuffle", 0), ("blosclz", 5, "noshuffle", 0), ("lz4", 9, "noshuffle", 0),
+                      ("lz4", 1, "noshuffle", 0), ("zstd", 1, "noshuffle", 0),
                       ("zstd", 1, "bitshuffle", 0), ("plain-zstd", 1, "noshuffle", 0)],
 }
 """Blosc (cname, clevel, shuffle, blocksize; 0 = blosc's choice) tried per array, the default
