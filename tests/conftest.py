@@ -60,6 +60,19 @@ def make_sim(trial_id: str, seed: int = 0, frames: int = 4) -> tuple[Any, dict[s
 
 
 @pytest.fixture
+def three_trials(tmp_path: Path, info: DatasetInfo) -> Path:
+    """A Zarr dataset of two small robot trials (``r0``, ``r1``) and one simulated (``s0``)."""
+    from uwlpd.store.dataset import create_dataset
+
+    path = tmp_path / "three.zarr"
+    with create_dataset(path, info) as writer:
+        writer.add_trial(*make_robot("r0"))
+        writer.add_trial(*make_robot("r1", seed=1))
+        writer.add_trial(*make_sim("s0"))
+    return path
+
+
+@pytest.fixture
 def hf(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Any:
     """``datasets`` offline, with its caches in ``tmp_path``."""
     for name in ("HF_DATASETS_OFFLINE", "HF_HUB_OFFLINE"):

@@ -11,18 +11,12 @@ from uwlpd.meta.dataset import DatasetInfo
 from uwlpd.progress import ProgressEvent
 from uwlpd.store.convert import convert_dataset, copy_trials
 
-from ..conftest import make_robot, make_sim
 from ..progress_checks import completed_task
 
 
 @pytest.fixture
-def source(tmp_path: Path, info: DatasetInfo) -> Path:
-    path = tmp_path / "src.zarr"
-    with uwlpd.create_dataset(path, info) as writer:
-        writer.add_trial(*make_robot("r0"))
-        writer.add_trial(*make_robot("r1", seed=1))
-        writer.add_trial(*make_sim("s0"))
-    return path
+def source(three_trials: Path) -> Path:
+    return three_trials
 
 
 @pytest.mark.parametrize("name", ["copy.zarr", "copy.h5"])

@@ -8,22 +8,13 @@ import numpy as np
 import pytest
 import zarr
 
-import uwlpd
 from uwlpd.errors import FormatVersionError, NotADatasetError
-from uwlpd.meta.dataset import DatasetInfo
 from uwlpd.store.validate import validate_dataset
-
-from ..conftest import make_robot, make_sim
 
 
 @pytest.fixture
-def good(tmp_path: Path, info: DatasetInfo) -> Path:
-    path = tmp_path / "v.zarr"
-    with uwlpd.create_dataset(path, info) as w:
-        w.add_trial(*make_robot("r0"))
-        w.add_trial(*make_robot("r1", seed=1))
-        w.add_trial(*make_sim("s0"))
-    return path
+def good(three_trials: Path) -> Path:
+    return three_trials
 
 
 def test_good_dataset_validates(good: Path) -> None:

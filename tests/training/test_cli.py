@@ -94,6 +94,19 @@ def test_user_errors_are_one_line(dataset: Path, tmp_path: Path) -> None:
         assert code == 1 and stderr.startswith("error: ") and "Traceback" not in stderr, (args, stderr)
 
 
+def test_evaluate_checks_the_selection_before_loading_the_model(dataset: Path, tmp_path: Path,
+                                                                 monkeypatch: pytest.MonkeyPatch) -> None:
+    import uwlpd.training.runner as runner
+
+    def never(*args: object, **kwargs: object) -> None:
+        raise AssertionError("the model was loaded for a selection of no trials")
+
+    monkeypatch.setattr(runner, "load_predictor", never)
+    code, _, stderr = run("evaluate", "baseline", str(dataset), "-o", str(tmp_path / "e"), "--query", "fill > 1000")
+    assert code == 1 and "no trials selected" in stderr and "'fill > 1000'" in stderr, stderr
+    assert not (tmp_path / "e").exists()
+
+
 def _wait_for(path: Path, proc: subprocess.Popen[bytes], timeout_s: float = 120.0) -> None:
     deadline = time.monotonic() + timeout_s
     while not path.exists():

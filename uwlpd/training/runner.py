@@ -30,7 +30,7 @@ from uwlpd.evaluation import DEFAULT_SLACKS_PX, PRCounts, PRCurve, default_thres
 from uwlpd.evaluation.table import write_pr_csv
 from uwlpd.meta.base import ParamsModel
 from uwlpd.progress import Progress, ProgressTask
-from uwlpd.store.dataset import open_dataset
+from uwlpd.store.dataset import Dataset, open_dataset
 from uwlpd.training.config import DataSelection
 from uwlpd.training.predict import Predictor, load_predictor
 from uwlpd.viz.pr import plot_pr_curves
@@ -121,9 +121,7 @@ def run_predictor(predictor: Predictor, data: DataSelection, params: EvalParams 
     frames = 0
     per_trial: dict[str, dict[int, float]] = {}
     with open_dataset(data.dataset) as ds:
-        ids = data.select(ds)
-        if not ids:
-            raise EvaluationError(f"no trials selected from {data.dataset} (query {data.query!r})")
+        ids = _selected(ds, data)
         counter = ProgressTask(progress, "evaluate", len(ids), "trial")
         for trial_id in ids:
             trial_counts = PRCounts(thresholds, p.slacks_px)
@@ -139,9 +137,20 @@ def run_predictor(predictor: Predictor, data: DataSelection, params: EvalParams 
                       time.perf_counter() - started, per_trial)
 
 
+def _selected(ds: Dataset, data: DataSelection) -> list[str]:
+    """The trial ids ``data`` selects from the open ``ds`` (raises :class:`EvaluationError` for none)."""
+    ids = data.select(ds)
+    if not ids:
+        raise EvaluationError(f"no trials selected from {data.dataset} (query {data.query!r}, "
+                              f"split {data.split!r})")
+    return ids
+
+
 def evaluate(source: str | os.PathLike[str], data: DataSelection, params: EvalParams | None = None,
              progress: Progress | None = None) -> EvalResult:
     """Evaluate ``"baseline"`` or a run directory on a dataset selection (see :func:`run_predictor`).
+
+    The selection is checked before the model is loaded, so a query that matches nothing fails at once.
 
     Raises:
         RunDirError: ``source`` is neither ``baseline`` nor a run directory with a checkpoint.
@@ -149,6 +158,8 @@ def evaluate(source: str | os.PathLike[str], data: DataSelection, params: EvalPa
         TrainingError: ``params.device`` is not on this machine.
     """
     p = params or EvalParams()
+    with open_dataset(data.dataset) as ds:
+        _selected(ds, data)
     predictor = load_predictor(source, p.size, p.step, p.chunk_frames, p.device)
     return run_predictor(predictor, data, p, progress)
 
