@@ -128,7 +128,8 @@ def pixel_counts(labels: Any) -> np.ndarray:
     out = np.zeros(frames, dtype=np.int64)
     for start in range(0, frames, layout.SHARD_FRAMES):
         block = np.asarray(labels[start:start + layout.SHARD_FRAMES])
-        out[start:start + len(block)] = np.count_nonzero(block.reshape(len(block), -1), axis=1)
+        # one call per frame: count_nonzero with an axis converts to bool and sums, ~9x slower
+        out[start:start + len(block)] = [np.count_nonzero(frame) for frame in block]
     return out
 
 

@@ -209,9 +209,9 @@ def open_committed(layout: ShardLayout, shard: int) -> tuple[int, str, os.stat_r
     return fd, path, st
 
 
-def verify_committed(layout: ShardLayout, shard: int, fd: int, path: str, st: os.stat_result | None = None) -> None:
-    """Check an open shard file (``st``: its ``os.fstat``, taken here if not given) against the
-    commit record (size always; checksum once per version).
+def verify_committed(layout: ShardLayout, shard: int, fd: int, path: str, st: os.stat_result) -> None:
+    """Check an open shard file (``st``: its ``os.fstat``) against the commit record (size always;
+    checksum once per version).
 
     Raises:
         CorruptDataError: the file differs from the one the trial was committed with.
@@ -220,7 +220,6 @@ def verify_committed(layout: ShardLayout, shard: int, fd: int, path: str, st: os
     if entry is None:
         return
     size, crc = entry
-    st = os.fstat(fd) if st is None else st
     if st.st_size != size:
         raise corrupt(path, f"it has {st.st_size} bytes, but the trial was committed with {size} (truncated or "
                              "replaced)")

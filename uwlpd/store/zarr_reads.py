@@ -190,11 +190,11 @@ def _read_chunk(layout: ShardLayout, fd: int, path: str, offset: int, nbytes: in
     """Read, check and decode the one chunk at ``offset`` into ``out`` (the chunk's shape): what
     :func:`_read_group` does for one chunk, with less bookkeeping (a random frame's path)."""
     parts = layout.codec.plain_parts(nbytes, out)
+    data: memoryview | None = None
     if parts is None:
-        data: memoryview | None = _buffer(nbytes)
+        data = _buffer(nbytes)
         buffers: list[memoryview | bytearray] = [data]
     else:
-        data = None
         buffers = [b for b in (parts[0], out.data.cast("B"), parts[1]) if len(b)]
     if os.preadv(fd, buffers, offset) != nbytes:  # a short read: read the rest, or say where the file ends
         _preadv_all(fd, path, buffers, offset)
