@@ -456,6 +456,28 @@ def codec_table(data: dict[str, np.ndarray], frames: int = 64) -> str:
     return "\n".join(lines)
 
 
+def checksum_table(data: dict[str, np.ndarray], repeats: int = 5) -> str:
+    """GB/s of the checksums a write and a shard's first read compute, on the color array's bytes (one
+    thread, best of ``repeats``): the commit record's CRC-32 (ISA-L, as ``uwlpd.store.checksum`` uses,
+    against zlib's) and the chunks' crc32c."""
+    import zlib
+
+    import crc32c
+    from isal import isal_zlib
+
+    view = memoryview(np.ascontiguousarray(data["color"][:32])).cast("B")
+    lines = ["| checksum | GB/s |", "|---|---|"]
+    for label, crc in (("CRC-32, isal (commit records)", isal_zlib.crc32), ("CRC-32, zlib", zlib.crc32),
+                       ("crc32c, crc32c package (chunks)", crc32c.crc32c)):
+        best = float("inf")
+        for _ in range(repeats):
+            start = time.perf_counter()
+            crc(view)
+            best = min(best, time.perf_counter() - start)
+        lines.append(f"| {label} | {view.nbytes / best / 1e9:.1f} |")
+    return "\n".join(lines)
+
+
 def per_array_table(data: dict[str, np.ndarray], work: str, frames: int = 160, repeats: int = 5) -> str:
     """Microseconds per frame of 32-frame reads of each array of the Zarr layout, on one and on
     two read threads, against the memory map's copy (the first ``frames`` frames, best try)."""
@@ -547,7 +569,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--backends", default="zarr,hdf5,zarr-python")
     parser.add_argument("--dir", default=None, help="parent of the temporary directory (local disk)")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--codecs", action="store_true", help="also compare codec candidates per array")
+    parser.add_argument("--codecs", action="store_true",
+                        help="also compare codec candidates per array, and the checksums")
     parser.add_argument("--per-array", action="store_true",
                         help="also time 32-frame reads of each Zarr array on 1 and 2 read threads")
     parser.add_argument("--zarr-config", default=None, metavar="WORKERS,CONCURRENCY",
@@ -586,6 +609,8 @@ def main(argv: list[str] | None = None) -> None:
     if args.codecs:
         print()
         print(codec_table(data))
+        print()
+        print(checksum_table(data))
     print(f"\ntotal {time.perf_counter() - start:.0f} s; load average {_load()}, "
           f"CPU pressure {_cpu_pressure()} at the end")
 
