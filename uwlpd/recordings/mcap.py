@@ -13,9 +13,10 @@ read.
 
 from __future__ import annotations
 
-import zlib
 from collections.abc import Iterator, Mapping
 from typing import IO, Any
+
+from isal.isal_zlib import crc32  # zlib's CRC-32, ~3x faster (uwlpd.store.checksum)
 
 from uwlpd.errors import CorruptRecordingError
 from uwlpd.meta.trial import CameraModel
@@ -133,7 +134,7 @@ def _chunk_records(chunk: Any, number: int, where: str) -> list[Any]:
         raise CorruptRecordingError(f"{at} declares {chunk.uncompressed_size:,} bytes uncompressed; the limit is "
                                     f"{MAX_CHUNK_BYTES:,} (damaged file)")
     data = _decompress(chunk, at)
-    if chunk.uncompressed_crc != 0 and zlib.crc32(data) != chunk.uncompressed_crc:
+    if chunk.uncompressed_crc != 0 and crc32(data) != chunk.uncompressed_crc:
         raise CorruptRecordingError(f"{at}: CRC-32 mismatch, the chunk's bytes are damaged; re-copy the recording")
     plain = Chunk(compression="", data=data, message_start_time=chunk.message_start_time,
                   message_end_time=chunk.message_end_time, uncompressed_crc=0, uncompressed_size=len(data))
