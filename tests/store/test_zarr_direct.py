@@ -14,7 +14,7 @@ import zarr
 from zarr.codecs import BloscCodec, Crc32cCodec, ZstdCodec
 
 from uwlpd.errors import CorruptDataError, LayoutError, WriteError
-from uwlpd.store import layout, zarr_chunks, zarr_direct
+from uwlpd.store import layout, zarr_chunks, zarr_direct, zarr_reads
 from uwlpd.store.dataset import open_dataset
 from uwlpd.store.examples import robot_arrays, robot_meta
 from uwlpd.store.writer import DatasetWriter
@@ -141,7 +141,7 @@ def test_chunks_of_several_frames(tmp_path: Path, name: str) -> None:
         _same(handle[key], z[key])
 
 
-def test_incompressible_blosc_chunks_read_without_decoding(tmp_path: Path) -> None:
+def test_incompressible_blosc_chunks_read_without_decoding(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     noise = np.random.default_rng(1).integers(0, 256, (FRAMES, 64, 64, 3), dtype=np.uint8)
     z = _zarr_array(tmp_path / "a", noise, COMPRESSORS["blosc-lz4"])
     spec = zarr_direct.shard_layout(z)
@@ -150,9 +150,15 @@ def test_incompressible_blosc_chunks_read_without_decoding(tmp_path: Path) -> No
     assert nbytes == noise[0].nbytes + zarr_chunks.BLOSC_HEADER
     out = np.empty((1, 64, 64, 3), np.uint8)
     assert isinstance(spec.codec.codec, zarr_chunks.BloscChunkCodec) and not spec.codec.checksum
+
+    def no_decoding(*args: object) -> None:
+        raise AssertionError("a plain copy was decoded")
+
     fd = os.open(spec.shard_path(0), os.O_RDONLY)
     try:
-        assert spec.codec.read_direct(fd, offset, nbytes, out)
+        with monkeypatch.context() as patched:
+            patched.setattr(zarr_reads, "decode_chunk", no_decoding)
+            zarr_reads._read_chunk(spec, fd, spec.shard_path(0), offset, nbytes, out)
     finally:
         os.close(fd)
     _same(out, noise[:1])

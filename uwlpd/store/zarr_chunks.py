@@ -4,7 +4,6 @@ followed by ``crc32c``, which uwlpd writes so that a damaged chunk is an error, 
 
 from __future__ import annotations
 
-import os
 from collections.abc import Sequence
 from typing import Any, Protocol
 
@@ -78,9 +77,9 @@ class BloscChunkCodec:
         The first chunk is compressed. If blosc keeps it as a plain copy (header + bytes, flag
         ``BLOSC_MEMCPYED``) or shrinks it less than :data:`PLAIN_BELOW_RATIO`, it and the
         following chunks of the same size are stored as plain copies without trying: valid
-        blosc that any blosc decoder reads, and that :meth:`read_direct` reads with no
-        decoding. Camera color is such a case (lz4 saves 0-25 % at a third of the read speed);
-        clean renders compress.
+        blosc that any blosc decoder reads, and that the direct reader
+        (:mod:`uwlpd.store.zarr_reads`) reads into the output with no decoding. Camera color
+        is such a case (lz4 saves 0-25 % at a third of the read speed); clean renders compress.
         """
         out: list[tuple[Any, ...]] = []
         plain_header: bytes | None = None
@@ -234,26 +233,6 @@ class StoredChunks:
         if self.checksum:
             _check_crc(crc32c.crc32c(out.data.cast("B"), crc32c.crc32c(header)), crc)
         return True
-
-    def read_direct(self, fd: int, offset: int, nbytes: int, out: np.ndarray) -> bool:
-        """Read a chunk stored as a plain copy of its bytes straight from the file into ``out``,
-        with one ``preadv`` and no decoding (its checksum checked).
-
-        Returns:
-            Whether it was such a chunk; if not, ``out`` is undefined and the caller reads and
-            decodes it.
-
-        Raises:
-            ValueError: it was, and its checksum does not match.
-        """
-        parts = self.plain_parts(nbytes, out)
-        if parts is None:
-            return False
-        header, crc = parts
-        buffers = [b for b in (header, out.data.cast("B"), crc) if len(b)]
-        if os.preadv(fd, buffers, offset) != nbytes:
-            return False
-        return self.check_plain(header, crc, nbytes, out)
 
 
 def _check_crc(computed: int, stored: bytes | bytearray | memoryview) -> None:
